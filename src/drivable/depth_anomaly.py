@@ -1,0 +1,71 @@
+"""Stage VI of Fig. 3: holes inside the drivable area -> the final depth anomaly map.
+
+Small road anomalies give Hough lines too short to survive the filtering, but
+they leave holes in the drivable area.  The holes, united with the original
+depth anomaly map of the anomaly lines, form the final depth anomaly map D_f.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from . import matlab_compat as mc
+
+__all__ = ["fill_holes", "hole_components", "depth_anomaly_map"]
+
+
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """MATLAB ``imfill(mask, 'holes')``: set every 0-region not 4-connected to the border."""
+    m = np.pad(mask.astype(np.uint8), 1)
+    flood = m.copy()
+    ff_mask = np.zeros((m.shape[0] + 2, m.shape[1] + 2), np.uint8)
+    cv2.floodFill(flood, ff_mask, (0, 0), 2, flags=4)
+    return (flood != 2)[1:-1, 1:-1]
+
+
+def hole_components(
+    drivable: np.ndarray,
+    min_size: float = 25.0,
+    max_size: float = 500.0,
+    measure: Literal["boundary", "area"] = "boundary",
+) -> np.ndarray:
+    """Non-drivable regions enclosed by the drivable area, kept by size.
+
+    Every 8-connected non-drivable region (the image border counts as
+    non-drivable, so regions that touch it merge with the outside) is measured
+    either by MATLAB ``bwarea`` of its outer boundary (``"boundary"``: the
+    reference demo) or by its pixel count (``"area"``); those with
+    ``min_size < size < max_size`` are kept and filled.
+    """
+    bw = drivable.astype(bool).copy()
+    bw[0, :] = bw[-1, :] = False
+    bw[:, 0] = bw[:, -1] = False
+    non = (~bw).astype(np.uint8)
+    contours, hierarchy = cv2.findContours(non, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    if hierarchy is None:
+        return np.zeros(drivable.shape, bool)
+    outer = [c for c, h in zip(contours, hierarchy[0]) if h[3] == -1]
+    if measure == "boundary":
+        labels = np.zeros(drivable.shape, np.int32)
+        for k, c in enumerate(outer, start=1):
+            labels[c[:, 0, 1], c[:, 0, 0]] = k
+        sizes = mc.bwarea_by_label(labels, len(outer))[1:]
+        keep = (sizes > min_size) & (sizes < max_size)
+        ring = np.isin(labels, np.nonzero(keep)[0] + 1)
+        return fill_holes(ring)
+    n, comp = cv2.connectedComponents(non, connectivity=8)
+    sizes = np.bincount(comp.ravel(), minlength=n).astype(np.float64)
+    keep = (sizes > min_size) & (sizes < max_size)
+    keep[0] = False
+    return fill_holes(keep[comp] & (non > 0))
+
+
+def depth_anomaly_map(holes: np.ndarray, lines_mask: np.ndarray | None = None) -> np.ndarray:
+    """D_f: the holes united with the original depth anomaly map D_o, in [0, 1]."""
+    d = holes.astype(np.float32)
+    if lines_mask is not None:
+        d = np.maximum(d, lines_mask.astype(np.float32))
+    return d

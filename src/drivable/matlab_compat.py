@@ -1,0 +1,364 @@
+"""Image-processing primitives that behave like MATLAB's, for ``reference`` mode.
+
+The authors' label generator is a MATLAB demo.  Reproducing its labels pixel for
+pixel needs the same bicubic resize (with antialiasing), Canny detector, Hough
+transform, line-segment extraction, ``bwarea``, ``mapminmax`` and zero-padded
+median filter.  Each function here is written from the documented behaviour of
+the MATLAB function of the same name, vectorised with numpy/OpenCV.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = [
+    "round_half_away",
+    "imresize_bicubic",
+    "canny",
+    "hough",
+    "houghpeak",
+    "houghlines",
+    "HoughSegment",
+    "bwarea_by_label",
+    "mapminmax_rows",
+    "medfilt2_binary",
+    "rgb2lab",
+]
+
+
+def round_half_away(x: np.ndarray | float) -> np.ndarray:
+    """MATLAB ``round``: halves go away from zero (numpy rounds them to even)."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.sign(x) * np.floor(np.abs(x) + 0.5)
+
+
+# --------------------------------------------------------------------------- imresize
+def _cubic(x: np.ndarray) -> np.ndarray:
+    ax = np.abs(x)
+    ax2 = ax * ax
+    ax3 = ax2 * ax
+    return (1.5 * ax3 - 2.5 * ax2 + 1.0) * (ax <= 1) + (-0.5 * ax3 + 2.5 * ax2 - 4.0 * ax + 2.0) * ((ax > 1) & (ax <= 2))
+
+
+def _contributions(in_len: int, out_len: int) -> tuple[np.ndarray, np.ndarray]:
+    """Weights and (0-based) source indices of MATLAB's bicubic, antialiased resize."""
+    scale = out_len / in_len
+    width = 4.0
+    if scale < 1:
+        kernel = lambda x: scale * _cubic(scale * x)  # noqa: E731 - local kernel
+        width = width / scale
+    else:
+        kernel = _cubic
+    x = np.arange(1, out_len + 1, dtype=np.float64)[:, None]
+    u = x / scale + 0.5 * (1 - 1 / scale)
+    left = np.floor(u - width / 2)
+    taps = int(np.ceil(width)) + 2
+    idx = left + np.arange(taps)[None, :]
+    w = kernel(u - idx)
+    w = w / w.sum(axis=1, keepdims=True)
+    aux = np.concatenate([np.arange(in_len), np.arange(in_len)[::-1]])
+    idx = aux[np.mod(idx.astype(np.int64) - 1, 2 * in_len)]
+    keep = np.any(w != 0, axis=0)
+    return w[:, keep], idx[:, keep]
+
+
+@lru_cache(maxsize=16)
+def _resize_matrix(in_len: int, out_len: int) -> sp.csr_matrix:
+    """The resize along one axis as a sparse ``out_len x in_len`` matrix.
+
+    Zero weights inside a tap window are stored explicitly, so that an infinite
+    input meets them as ``0 * inf = NaN``, as in MATLAB's weighted sums.
+    """
+    w, idx = _contributions(in_len, out_len)
+    rows = np.repeat(np.arange(out_len), w.shape[1])
+    m = sp.coo_matrix((w.ravel(), (rows, idx.ravel())), shape=(out_len, in_len)).tocsr()
+    m.sort_indices()
+    return m
+
+
+def _resize_axis0(a: np.ndarray, out_len: int) -> np.ndarray:
+    m = _resize_matrix(a.shape[0], out_len)
+    if a.dtype == np.float32:
+        m = m.astype(np.float32)
+    with np.errstate(invalid="ignore", over="ignore"):
+        out = m @ a.reshape(a.shape[0], -1)
+    return np.asarray(out).reshape((out_len,) + a.shape[1:])
+
+
+def imresize_bicubic(image: np.ndarray, out_shape: tuple[int, int]) -> np.ndarray:
+    """MATLAB ``imresize(image, out_shape)`` (bicubic, antialiasing on shrink).
+
+    Rows are resized first, then columns (MATLAB resizes the dimension that
+    shrinks most first; for equal factors, rows first).  Arithmetic is IEEE, so
+    an infinite input spreads to its neighbourhood as +-inf or NaN exactly as in
+    MATLAB.  uint8 input is rounded and saturated after each pass (computed in
+    float32, which changes a handful of pixels by one grey level); other input
+    is computed in float64.
+    """
+    is_u8 = image.dtype == np.uint8
+    a = image.astype(np.float32 if is_u8 else np.float64)
+    scales = [out_shape[0] / a.shape[0], out_shape[1] / a.shape[1]]
+    swap = scales[1] < scales[0]
+    if swap:
+        a = np.ascontiguousarray(a.swapaxes(0, 1))
+        out_shape = (out_shape[1], out_shape[0])
+    for k in range(2):
+        a = _resize_axis0(a, out_shape[k])
+        if is_u8:
+            a = np.clip(np.floor(a + 0.5), 0, 255)
+        a = np.ascontiguousarray(a.swapaxes(0, 1))
+    if swap:
+        a = np.ascontiguousarray(a.swapaxes(0, 1))
+    return a.astype(np.uint8) if is_u8 else a
+
+
+# --------------------------------------------------------------------------- Canny
+def _canny_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    extent = int(np.ceil(4 * sigma))
+    x = np.arange(-extent, extent + 1, dtype=np.float64)
+    g = np.exp(-(x**2) / (2 * sigma**2)) / (np.sqrt(2 * np.pi) * sigma)
+    g /= g.sum()
+    dg = np.gradient(g)
+    pos, neg = dg > 0, dg < 0
+    dg[pos] /= dg[pos].sum()
+    dg[neg] /= abs(dg[neg].sum())
+    return g, dg
+
+
+def _conv_replicate(image: np.ndarray, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
+    """Separable *convolution* (kernels flipped) with replicated borders."""
+    return cv2.sepFilter2D(
+        image, cv2.CV_64F, kx[::-1].copy(), ky[::-1].copy(), borderType=cv2.BORDER_REPLICATE
+    )
+
+
+def canny(image: np.ndarray, sigma: float = np.sqrt(2.0), percent_not_edges: float = 0.7, threshold_ratio: float = 0.4) -> np.ndarray:
+    """MATLAB ``edge(image, 'canny')`` with automatic thresholds.
+
+    Derivative-of-Gaussian gradients, thresholds from the 64-bin histogram of the
+    normalised gradient magnitude (70 % of pixels are not edges, low = 0.4 *
+    high), non-maximum suppression by interpolation along the gradient, and
+    hysteresis by 8-connected selection of weak edges that touch a strong one.
+    """
+    a = np.asarray(image, np.float64)
+    m, n = a.shape
+    g, dg = _canny_kernels(sigma)
+    one = np.ones(1)
+    dx = _conv_replicate(_conv_replicate(a, one, g), dg, one)
+    dy = _conv_replicate(_conv_replicate(a, g, one), one, dg)
+    mag = np.hypot(dx, dy)
+    magmax = mag.max()
+    if magmax > 0:
+        mag = mag / magmax
+    counts = np.histogram(np.clip(np.floor(mag * 63 + 0.5), 0, 63), bins=64, range=(-0.5, 63.5))[0]
+    high = (np.argmax(np.cumsum(counts) > percent_not_edges * m * n) + 1) / 64.0
+    low = threshold_ratio * high
+
+    weak = np.zeros((m, n), bool)
+    strong = np.zeros((m, n), bool)
+    inner = (slice(1, m - 1), slice(1, n - 1))
+    ix, iy, mg = dx[inner], dy[inner], mag[inner]
+
+    def at(dr: int, dc: int) -> np.ndarray:
+        return mag[1 + dr : m - 1 + dr, 1 + dc : n - 1 + dc]
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cases = [
+            ((iy <= 0) & (ix > -iy)) | ((iy >= 0) & (ix < -iy)),
+            ((ix > 0) & (-iy >= ix)) | ((ix < 0) & (-iy <= ix)),
+            ((ix <= 0) & (ix > iy)) | ((ix >= 0) & (ix < iy)),
+            ((iy < 0) & (ix <= iy)) | ((iy > 0) & (ix >= iy)),
+        ]
+        d_iy_ix = np.abs(iy / ix)
+        d_ix_iy = np.abs(ix / iy)
+        pairs = [
+            (d_iy_ix, (0, 1), (-1, 1), (0, -1), (1, -1)),
+            (d_ix_iy, (-1, 0), (-1, 1), (1, 0), (1, -1)),
+            (d_ix_iy, (-1, 0), (-1, -1), (1, 0), (1, 1)),
+            (d_iy_ix, (0, -1), (-1, -1), (0, 1), (1, 1)),
+        ]
+        for sel, (d, a1, b1, a2, b2) in zip(cases, pairs):
+            g1 = at(*a1) * (1 - d) + at(*b1) * d
+            g2 = at(*a2) * (1 - d) + at(*b2) * d
+            local_max = sel & (mg >= g1) & (mg >= g2)
+            w = local_max & (mg > low)
+            weak[inner] |= w
+            strong[inner] |= w & (mg > high)
+    if not strong.any():
+        return np.zeros((m, n), bool)
+    _, labels = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
+    keep = np.zeros(labels.max() + 1, bool)
+    keep[np.unique(labels[strong])] = True
+    keep[0] = False
+    return keep[labels]
+
+
+# --------------------------------------------------------------------------- Hough
+@dataclass(frozen=True)
+class HoughSegment:
+    """A line segment in image coordinates (x = column, y = row, 0-based)."""
+
+    x1: float
+    y1: float
+    x2: float
+    y2: float
+    theta_deg: float
+    rho: float
+    votes: int
+
+    @property
+    def length_sq(self) -> float:
+        return (self.x2 - self.x1) ** 2 + (self.y2 - self.y1) ** 2
+
+
+def _theta_rho(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    m, n = shape
+    theta = np.arange(-90.0, 90.0)
+    q = int(np.ceil(np.hypot(m - 1, n - 1)))
+    rho = np.linspace(-q, q, 2 * q + 1)
+    return theta, rho
+
+
+def hough(bw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """MATLAB ``hough(bw)``: theta -90..89 deg in 1 deg steps, rho resolution 1.
+
+    Returns ``(H, theta_deg, rho)`` with ``H[rho_index, theta_index]``.
+    """
+    theta, rho = _theta_rho(bw.shape)
+    y, x = np.nonzero(bw)
+    t = np.deg2rad(theta)
+    r = x[:, None] * np.cos(t)[None, :] + y[:, None] * np.sin(t)[None, :]
+    r_idx = round_half_away(r - rho[0]).astype(np.int64)
+    flat = r_idx * theta.size + np.arange(theta.size)[None, :]
+    H = np.bincount(flat.ravel(), minlength=rho.size * theta.size).reshape(rho.size, theta.size)
+    return H, theta, rho
+
+
+def houghpeak(H: np.ndarray) -> tuple[int, int] | None:
+    """The single strongest cell of MATLAB ``houghpeaks(H, 1)`` (column-major tie order)."""
+    if H.size == 0 or H.max() <= 0:
+        return None
+    flat_cm = np.argmax(H.T.ravel())
+    t_idx, r_idx = divmod(int(flat_cm), H.shape[0])
+    return r_idx, t_idx
+
+
+def houghlines(
+    bw: np.ndarray,
+    theta: np.ndarray,
+    rho: np.ndarray,
+    peak: tuple[int, int],
+    fill_gap: float = 20.0,
+    min_length: float = 40.0,
+) -> list[HoughSegment]:
+    """MATLAB ``houghlines`` for one peak: segments of the pixels of that Hough cell.
+
+    Pixels are ordered along the line, split where consecutive pixels are more
+    than ``fill_gap`` apart, and segments shorter than ``min_length`` dropped.
+    """
+    r_idx, t_idx = peak
+    cols_major = np.nonzero(bw.T)  # MATLAB's find() is column-major
+    x, y = cols_major[0].astype(np.float64), cols_major[1].astype(np.float64)
+    t = np.deg2rad(theta[t_idx])
+    rb = round_half_away(x * np.cos(t) + y * np.sin(t) - rho[0]).astype(np.int64)
+    sel = rb == r_idx
+    xs, ys = x[sel], y[sel]
+    if xs.size == 0:
+        return []
+    if ys.max() - ys.min() > xs.max() - xs.min():
+        order = np.lexsort((xs, ys))
+    else:
+        order = np.lexsort((ys, xs))
+    xs, ys = xs[order], ys[order]
+    gaps = np.nonzero(np.diff(xs) ** 2 + np.diff(ys) ** 2 > fill_gap**2)[0]
+    bounds = np.concatenate([[-1], gaps, [xs.size - 1]])
+    segments = []
+    for a, b in zip(bounds[:-1] + 1, bounds[1:]):
+        if (xs[b] - xs[a]) ** 2 + (ys[b] - ys[a]) ** 2 >= min_length**2:
+            segments.append(
+                HoughSegment(xs[a], ys[a], xs[b], ys[b], float(theta[t_idx]), float(rho[r_idx]), int(b - a + 1))
+            )
+    return segments
+
+
+# --------------------------------------------------------------------------- bwarea
+# Weight of each 2x2 pattern (bits: top-left 1, top-right 2, bottom-left 4, bottom-right 8).
+_BWAREA_LUT = np.zeros(16)
+for _p in range(16):
+    _bits = [(_p >> k) & 1 for k in range(4)]
+    _s = sum(_bits)
+    if _s == 1:
+        _BWAREA_LUT[_p] = 0.25
+    elif _s == 2:
+        diagonal = (_bits[0] and _bits[3]) or (_bits[1] and _bits[2])
+        _BWAREA_LUT[_p] = 0.75 if diagonal else 0.5
+    elif _s == 3:
+        _BWAREA_LUT[_p] = 0.875
+    elif _s == 4:
+        _BWAREA_LUT[_p] = 1.0
+
+
+def bwarea_by_label(labels: np.ndarray, n_labels: int) -> np.ndarray:
+    """MATLAB ``bwarea`` of each labelled set, all at once.
+
+    ``labels`` holds 0 for background and 1..n_labels for disjoint sets that are
+    never 8-adjacent to each other (so every 2x2 window sees at most one set).
+    """
+    p = np.pad(labels, 1)
+    tl, tr, bl, br = p[:-1, :-1], p[:-1, 1:], p[1:, :-1], p[1:, 1:]
+    pattern = (tl > 0).astype(np.int64) + 2 * (tr > 0) + 4 * (bl > 0) + 8 * (br > 0)
+    owner = np.maximum(np.maximum(tl, tr), np.maximum(bl, br))
+    nz = pattern > 0
+    return np.bincount(owner[nz].ravel(), weights=_BWAREA_LUT[pattern[nz]].ravel(), minlength=n_labels + 1)
+
+
+# --------------------------------------------------------------------------- misc
+def mapminmax_rows(x: np.ndarray) -> np.ndarray:
+    """MATLAB ``mapminmax(x, 0, 1)``: every row min-max normalised on its own.
+
+    Rows whose values are all equal map to 0 (MATLAB's treatment of a zero range).
+    """
+    lo = x.min(axis=1, keepdims=True)
+    rng = x.max(axis=1, keepdims=True) - lo
+    out = np.zeros_like(x, dtype=np.float64)
+    np.divide(x - lo, rng, out=out, where=rng > 0)
+    return out
+
+
+def medfilt2_binary(mask: np.ndarray, size: int = 5) -> np.ndarray:
+    """MATLAB ``medfilt2(mask, [size size])`` for a 0/1 mask (zero-padded borders)."""
+    count = cv2.boxFilter(
+        mask.astype(np.float32), -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT
+    )
+    return count > (size * size) / 2.0
+
+
+_SRGB_LINEAR_LUT = np.where(
+    np.arange(256) / 255.0 <= 0.04045,
+    np.arange(256) / 255.0 / 12.92,
+    ((np.arange(256) / 255.0 + 0.055) / 1.055) ** 2.4,
+)
+_SRGB_TO_XYZ = np.array(
+    [[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750], [0.0193339, 0.1191920, 0.9503041]]
+)
+_D65 = np.array([0.9504, 1.0, 1.0888])
+
+
+def rgb2lab(rgb: np.ndarray) -> np.ndarray:
+    """MATLAB ``rgb2lab`` of a uint8 sRGB image (D65 white), float32 H x W x 3."""
+    if rgb.dtype != np.uint8:
+        raise TypeError(f"rgb2lab expects uint8 RGB, got {rgb.dtype}")
+    lin = _SRGB_LINEAR_LUT.astype(np.float32)[rgb]
+    xyz = lin @ (_SRGB_TO_XYZ / _D65[:, None]).T.astype(np.float32)
+    eps = np.float32((6 / 29) ** 3)
+    f = np.where(xyz > eps, np.cbrt(xyz), xyz * np.float32(1 / (3 * (6 / 29) ** 2)) + np.float32(4 / 29))
+    lab = np.empty_like(f)
+    lab[..., 0] = 116 * f[..., 1] - 16
+    lab[..., 1] = 500 * (f[..., 0] - f[..., 1])
+    lab[..., 2] = 200 * (f[..., 1] - f[..., 2])
+    return lab

@@ -1,0 +1,105 @@
+"""Confusion-matrix metrics of Table I: per-class precision, recall, IoU and F1, and
+their mean over the three classes (the paper's "All" column).
+
+Pooled metrics sum the confusion matrices of all frames before dividing, as the
+paper's Table I does; per-frame metrics use each frame's own matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .fusion import CLASS_NAMES
+
+__all__ = ["confusion_matrix", "ClassScores", "Scores", "scores_from_confusion", "format_table", "scores_to_json"]
+
+N_CLASSES = len(CLASS_NAMES)
+
+
+def confusion_matrix(pred: np.ndarray, gt: np.ndarray, n_classes: int = N_CLASSES) -> np.ndarray:
+    """``C[g, p]``: number of pixels of ground-truth class g predicted as p.
+
+    Pixels whose ground truth is outside ``0..n_classes-1`` are ignored.
+    """
+    if pred.shape != gt.shape:
+        raise ValueError(f"prediction {pred.shape} and ground truth {gt.shape} differ in size")
+    g = gt.astype(np.int64).ravel()
+    p = pred.astype(np.int64).ravel()
+    if p.size and (p.min() < 0 or p.max() >= n_classes):
+        raise ValueError(f"prediction holds values outside 0..{n_classes - 1}: {np.unique(p).tolist()}")
+    ok = (g >= 0) & (g < n_classes)
+    return np.bincount(g[ok] * n_classes + p[ok], minlength=n_classes * n_classes).reshape(n_classes, n_classes)
+
+
+@dataclass(frozen=True)
+class ClassScores:
+    precision: float
+    recall: float
+    iou: float
+    f1: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {"precision": self.precision, "recall": self.recall, "iou": self.iou, "f1": self.f1}
+
+
+@dataclass(frozen=True)
+class Scores:
+    classes: dict[str, ClassScores]
+    mean: ClassScores
+
+    @property
+    def miou(self) -> float:
+        return self.mean.iou
+
+
+def _ratio(num: float, den: float) -> float:
+    # A class absent from both prediction and ground truth is perfect, not undefined.
+    return float(num / den) if den > 0 else 1.0
+
+
+def scores_from_confusion(conf: np.ndarray) -> Scores:
+    """Precision TP/(TP+FP), recall TP/(TP+FN), IoU TP/(TP+FP+FN), F1 2PR/(P+R)."""
+    conf = np.asarray(conf, np.float64)
+    tp = np.diag(conf)
+    fp = conf.sum(axis=0) - tp
+    fn = conf.sum(axis=1) - tp
+    classes = {}
+    for k, name in enumerate(CLASS_NAMES):
+        p = _ratio(tp[k], tp[k] + fp[k])
+        r = _ratio(tp[k], tp[k] + fn[k])
+        iou = _ratio(tp[k], tp[k] + fp[k] + fn[k])
+        f1 = 2 * p * r / (p + r) if (p + r) > 0 else 0.0
+        classes[name] = ClassScores(p, r, iou, f1)
+    vals = list(classes.values())
+    mean = ClassScores(*(float(np.mean([getattr(v, f) for v in vals])) for f in ("precision", "recall", "iou", "f1")))
+    return Scores(classes, mean)
+
+
+def format_table(rows: dict[str, Scores], percent: bool = True) -> str:
+    """A Table-I-style text table: one row per method, Pre/Rec/IoU per class and All."""
+    scale = 100.0 if percent else 1.0
+    fmt = "{:6.2f}" if percent else "{:6.3f}"
+    groups = [n.capitalize() for n in CLASS_NAMES] + ["All"]
+    width = max([len("Approach")] + [len(r) for r in rows])
+    head1 = " " * width + " | " + " | ".join(f"{g:^20}" for g in groups)
+    head2 = f"{'Approach':<{width}}" + " | " + " | ".join(f"{'Pre':>6} {'Rec':>6} {'IoU':>6}" for _ in groups)
+    lines = [head1, head2, "-" * len(head2)]
+    for name, s in rows.items():
+        cells = [s.classes[c] for c in CLASS_NAMES] + [s.mean]
+        body = " | ".join(" ".join(fmt.format(scale * v) for v in (c.precision, c.recall, c.iou)) for c in cells)
+        lines.append(f"{name:<{width}} | {body}")
+    return "\n".join(lines)
+
+
+def scores_to_json(pooled: Scores, frames: dict[str, Scores]) -> dict:
+    """The JSON shape of ``drivable evaluate --json``."""
+    return {
+        "classes": {name: c.as_dict() for name, c in pooled.classes.items()},
+        "mean": pooled.mean.as_dict(),
+        "frames": {
+            name: {"miou": s.mean.iou, **{f"{c}_iou": s.classes[c].iou for c in CLASS_NAMES}, "mean": s.mean.as_dict()}
+            for name, s in frames.items()
+        },
+    }

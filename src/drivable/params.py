@@ -1,0 +1,148 @@
+"""Every parameter of the label generator, in one frozen dataclass, and the modes.
+
+The dataclass defaults are the paper's values (Sec. III-B); where the paper
+gives no number, the authors' published demo supplies it (hole sizes, Hough
+gaps).  Three presets:
+
+``paper``      the method as the paper's text describes it.
+``reference``  the authors' published MATLAB demo, quirks included (the labels
+               of ``reference-sslg/``): one longest Hough line, the band centred
+               one disparity off, row-wise normalisation of the RGB map,
+               threshold 0.5 (inclusive), holes measured by their boundary,
+               5x5 medians, bicubic resize of the disparity.
+``default``    this project's best label generator (see README, "Default
+               mode"): a robust ground plane in (u, v, disparity) space, metric
+               heights, a range limit from the depth noise, missing depth as
+               neutral evidence, and hysteresis on the fused map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+__all__ = ["SSLGParams", "MODES", "params_for_mode"]
+
+
+@dataclass(frozen=True)
+class SSLGParams:
+    # --- preprocessing: crop + resize to the processing geometry
+    resize: Literal["matlab", "area", "fast"] = "area"
+    """``matlab``: bicubic antialiased resize of RGB and of the disparity (infinite
+    where depth is invalid, spreading NaN around holes), as the demo; ``area``:
+    area-averaged RGB and valid-only area average of the disparity; ``fast``:
+    bilinear RGB and nearest-neighbour depth (no mixing across depth edges)."""
+
+    # --- III-IV: v-disparity and steerable filter
+    steer_sigma: float = 3.0
+    steer_angles_deg: tuple[float, ...] = (0.0, 45.0, 90.0)
+    steer_threshold: float = 30.0
+
+    # --- IV-V: Hough lines and their reading
+    line_reading: Literal["paper", "longest"] = "paper"
+    """``paper``: several lines; dominant = drivable, smallest disparity =
+    infinity plane, the rest anomalies filtered by metric height (Sec. III-B);
+    ``longest``: the single longest segment of the strongest Hough cell (demo)."""
+    edge_detector: Literal["matlab", "opencv"] = "matlab"
+    """Edges of the filtered v-disparity map before the Hough transform: a port of
+    MATLAB's ``edge(.., 'canny')`` (the demo) or OpenCV's Canny (faster)."""
+    hough_fill_gap: float = 20.0
+    hough_min_length: float = 40.0
+    max_lines: int = 10
+
+    # --- V: drivable area
+    ground_model: Literal["line", "plane"] = "line"
+    """``line``: band around the v-disparity line (paper); ``plane``: robust plane
+    in (u, v, disparity) space and metric heights (default mode)."""
+    drivable_band_px: float = 3.0
+    band_offset_px: float = 0.0
+    drivable_median: int = 5
+
+    # --- VI: holes -> depth anomaly map
+    hole_measure: Literal["boundary", "area"] = "boundary"
+    hole_min: float = 25.0
+    hole_max: float = 500.0
+
+    # --- I-II: RGB anomaly map (Algorithm 1)
+    rgb_sigma_scale: float = 12.0
+    rgb_kernel_factor: float = 3.0
+    rgb_blur_downsample: int = 1
+    """Compute the wide blur of Algorithm 1 on an image this much smaller (its
+    effect on R_o is far below the pixel quantisation; see ``rgb_anomaly``)."""
+    rgb_work_scale: int = 1
+    """Compute the whole RGB anomaly map this many times smaller and interpolate."""
+    exact_lab: bool = True
+    rgb_normalisation: Literal["global", "row", "percentile"] = "global"
+
+    # --- VII: fusion (Eq. 7) and Algorithm 2
+    alpha: float = 0.5
+    kappa: float = 0.3
+    kappa_inclusive: bool = False
+    anomaly_median: int = 0
+    anomaly_seed: float | None = None
+    """Hysteresis: keep only anomaly components holding a pixel with
+    ``M_A >= anomaly_seed`` (0.5 = one modality fully certain); None = off."""
+    drivable_includes_holes: bool = False
+    """Label the depth-anomaly holes drivable where they are not anomalies (demo)."""
+
+    # --- metric geometry (beyond the paper)
+    anomaly_height_mm: float = 50.0
+    large_anomaly_height_mm: float = 150.0
+    disparity_noise_px: float = 0.1
+    """Sub-pixel disparity noise of the camera.  The ground is trusted out to the
+    range where the depth error ``Z^2 * noise / (f b)`` reaches the anomaly
+    height (6.1 m for the D415); 0 disables the limit."""
+    plane_iterations: int = 4
+    missing_depth_evidence: float = 0.5
+    """D_f where the depth is missing inside the drivable area: 0.5 = no
+    evidence either way, so the RGB map decides (Eq. 7)."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.alpha <= 1.0:
+            raise ValueError(f"alpha must be in [0, 1], got {self.alpha}")
+        if self.drivable_median < 0 or self.anomaly_median < 0:
+            raise ValueError("median sizes must be >= 0")
+        if self.rgb_blur_downsample < 1 or self.rgb_work_scale < 1:
+            raise ValueError("rgb_blur_downsample and rgb_work_scale must be >= 1")
+
+
+PAPER = SSLGParams()
+
+REFERENCE = replace(
+    PAPER,
+    resize="matlab",
+    line_reading="longest",
+    band_offset_px=1.0,
+    rgb_normalisation="row",
+    kappa=0.5,
+    kappa_inclusive=True,
+    anomaly_median=5,
+    drivable_includes_holes=True,
+    rgb_blur_downsample=4,
+    exact_lab=False,
+    disparity_noise_px=0.0,
+)
+
+DEFAULT = replace(
+    PAPER,
+    ground_model="plane",
+    resize="fast",
+    line_reading="longest",
+    edge_detector="opencv",
+    rgb_work_scale=2,
+    rgb_blur_downsample=2,
+    exact_lab=False,
+    anomaly_median=5,
+    anomaly_seed=0.5,
+)
+
+MODES: dict[str, SSLGParams] = {"default": DEFAULT, "reference": REFERENCE, "paper": PAPER}
+
+
+def params_for_mode(mode: str, **overrides: object) -> SSLGParams:
+    """The preset of ``mode`` with any field overridden by keyword."""
+    try:
+        base = MODES[mode]
+    except KeyError:
+        raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}") from None
+    return replace(base, **overrides) if overrides else base

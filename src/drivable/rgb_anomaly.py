@@ -1,0 +1,117 @@
+"""Stages I and II of Fig. 3: the RGB anomaly map (Algorithm 1) and its final form.
+
+Pixels whose Lab colour differs from a strongly blurred version of the image
+stand out from their surroundings; inside the drivable area those are road
+anomaly candidates.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from . import matlab_compat as mc
+
+__all__ = ["lab_image", "gaussian_kernel_1d", "rgb_anomaly_original", "rgb_anomaly_map", "rgb_anomaly_final"]
+
+
+def lab_image(rgb: np.ndarray, exact: bool = True) -> np.ndarray:
+    """CIE Lab (D65) of a uint8 RGB image as float32.
+
+    ``exact`` follows MATLAB ``rgb2lab``; otherwise OpenCV's 8-bit conversion is
+    used and rescaled (L 0..100, a/b centred), about 10x faster and within about
+    0.5 units.
+    """
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"expected an HxWx3 uint8 RGB image, got {rgb.dtype} {rgb.shape}")
+    if exact:
+        return mc.rgb2lab(rgb)
+    return cv2.LUT(cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB), _LAB8_TO_FLOAT)
+
+
+# OpenCV's 8-bit Lab stores L * 255 / 100 and a + 128, b + 128.
+_LAB8_TO_FLOAT = np.stack(
+    [np.arange(256) * (100.0 / 255.0), np.arange(256) - 128.0, np.arange(256) - 128.0], axis=-1
+).astype(np.float32).reshape(256, 1, 3)
+
+
+def gaussian_kernel_1d(size: int, sigma: float) -> np.ndarray:
+    """MATLAB ``fspecial('gaussian', [1 size], sigma)`` (even sizes allowed)."""
+    x = np.arange(size, dtype=np.float64) - (size - 1) / 2.0
+    h = np.exp(-(x**2) / (2 * sigma**2))
+    h[h < np.finfo(np.float64).eps * h.max()] = 0
+    return h / h.sum()
+
+
+def _blur(image: np.ndarray, sigma: float, ksize: int) -> np.ndarray:
+    k = gaussian_kernel_1d(ksize, sigma).astype(np.float32)
+    anchor = (ksize + 1) // 2 - 1  # MATLAB imfilter's centre for even kernels
+    return cv2.sepFilter2D(image, cv2.CV_32F, k, k, anchor=(anchor, anchor), borderType=cv2.BORDER_REPLICATE)
+
+
+def rgb_anomaly_original(
+    lab: np.ndarray, sigma_scale: float = 12.0, kernel_factor: float = 3.0, downsample: int = 1
+) -> np.ndarray:
+    """Algorithm 1: ``R_o = ||L - G(L)||^2`` with ``sigma = min(h, w) / sigma_scale``
+    (rounded, as the reference) and a ``kernel_factor * sigma`` wide Gaussian.
+
+    ``downsample > 1`` computes the blur G(L) on an area-averaged image that
+    much smaller (sigma and kernel shrunk alike) and interpolates it back: the
+    blur is so wide that this changes R_o by well under 1 %, at a fraction of the
+    cost.  The difference itself is always taken at full resolution.
+    """
+    h, w = lab.shape[:2]
+    sigma = max(int(mc.round_half_away(min(h, w) / sigma_scale)), 1)
+    if downsample > 1:
+        small = cv2.resize(lab, (w // downsample, h // downsample), interpolation=cv2.INTER_AREA)
+        s = sigma / downsample
+        blurred = _blur(small, s, max(int(round(kernel_factor * s)), 1))
+        blurred = cv2.resize(blurred, (w, h), interpolation=cv2.INTER_LINEAR)
+    else:
+        blurred = _blur(lab, sigma, int(round(kernel_factor * sigma)))
+    diff = cv2.subtract(lab, blurred)
+    return cv2.transform(cv2.multiply(diff, diff), np.ones((1, 3), np.float32))
+
+
+def rgb_anomaly_map(
+    rgb: np.ndarray,
+    sigma_scale: float = 12.0,
+    kernel_factor: float = 3.0,
+    exact_lab: bool = True,
+    work_scale: int = 1,
+    blur_downsample: int = 1,
+) -> np.ndarray:
+    """Algorithm 1 on a uint8 RGB image, optionally computed ``work_scale`` times
+    smaller (sigma follows the image size, as the algorithm defines it) and
+    interpolated back to the input size."""
+    h, w = rgb.shape[:2]
+    if work_scale > 1:
+        rgb = cv2.resize(rgb, (w // work_scale, h // work_scale), interpolation=cv2.INTER_AREA)
+    ro = rgb_anomaly_original(lab_image(rgb, exact_lab), sigma_scale, kernel_factor, blur_downsample)
+    if work_scale > 1:
+        ro = cv2.resize(ro, (w, h), interpolation=cv2.INTER_LINEAR)
+    return ro
+
+
+def rgb_anomaly_final(
+    original: np.ndarray, region: np.ndarray, normalisation: Literal["global", "row", "percentile"] = "global",
+    percentile: float = 99.5,
+) -> np.ndarray:
+    """Stage II: R_f, the original map kept inside ``region`` and normalised to [0, 1].
+
+    ``"global"`` min-max normalises the whole map (the paper); ``"row"`` every row
+    on its own (MATLAB ``mapminmax``, the reference demo's quirk);
+    ``"percentile"`` divides by the given percentile of the values inside the
+    region and clips, so that one extreme pixel does not flatten the rest.
+    """
+    r = np.where(region, original, np.float32(0)).astype(np.float32)
+    if normalisation == "row":
+        return mc.mapminmax_rows(r)
+    if normalisation == "percentile":
+        inside = r[region]
+        top = np.percentile(inside, percentile) if inside.size else 0.0
+        return np.clip(r / top, 0.0, 1.0) if top > 0 else np.zeros_like(r)
+    lo, hi = r.min(), r.max()
+    return (r - lo) / (hi - lo) if hi > lo else np.zeros_like(r)

@@ -1,0 +1,313 @@
+"""Depth pipeline, stages III and IV of Fig. 3: the v-disparity map, its steerable
+filtering, and straight-line extraction by the Hough transform.
+
+A horizontal plane ``Y = m`` in front of a camera pitched by ``theta`` projects to
+the straight line ``disparity * m / b = V cos(theta) + f sin(theta)`` of the
+v-disparity map (Eq. 5); a vertical plane ``Z = n`` to the near-vertical line of
+Eq. (6).  The drivable area is the dominant line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from . import matlab_compat as mc
+
+__all__ = [
+    "VDisparityLine",
+    "LineReading",
+    "vdisparity_map",
+    "steerable_responses",
+    "filter_vdisparity",
+    "dominant_line_reference",
+    "read_lines_paper",
+]
+
+
+@dataclass(frozen=True)
+class VDisparityLine:
+    """A segment of the v-disparity map: disparity (column) against image row.
+
+    ``d1, v1`` is the end with the smaller row (farther ground), ``d2, v2`` the
+    other; coordinates are 0-based, the column index equals the disparity value.
+    """
+
+    d1: float
+    v1: float
+    d2: float
+    v2: float
+
+    @property
+    def slope(self) -> float:
+        """d(disparity)/d(row); infinite for a horizontal segment."""
+        dv = self.v2 - self.v1
+        return (self.d2 - self.d1) / dv if dv != 0 else float("inf")
+
+    @property
+    def row_length(self) -> float:
+        return abs(self.v2 - self.v1)
+
+    def disparity_at(self, rows: np.ndarray) -> np.ndarray:
+        """Disparity of the line at the given rows (linear extrapolation)."""
+        rows = np.asarray(rows, np.float64)
+        if self.v2 == self.v1:
+            return np.full(rows.shape, np.nan)
+        return self.d1 + (rows - self.v1) * self.slope
+
+    def as_dict(self) -> dict[str, float]:
+        return {"d1": float(self.d1), "v1": float(self.v1), "d2": float(self.d2), "v2": float(self.v2)}
+
+
+@dataclass(frozen=True)
+class LineReading:
+    """The paper's reading of the lines of the filtered v-disparity map (Sec. III-B).
+
+    ``drivable`` is the dominant line; ``infinity`` the line of smallest
+    disparity (the plane at infinity); ``anomalies`` the remaining lines whose
+    metric height is at least the anomaly height; ``dropped`` the ones the
+    5 cm length filter removed.
+    """
+
+    drivable: VDisparityLine | None
+    infinity: VDisparityLine | None = None
+    anomalies: tuple[VDisparityLine, ...] = ()
+    dropped: tuple[VDisparityLine, ...] = ()
+    all_lines: tuple[VDisparityLine, ...] = field(default=())
+
+
+def vdisparity_map(disparity: np.ndarray, n_bins: int | None = None) -> np.ndarray:
+    """Stage III: the histogram of the integer disparities of every row.
+
+    ``disparity`` holds integer disparities (any numeric dtype); NaN and
+    negative values are ignored.  Returns a ``rows x n_bins`` float array (``n_bins`` defaults to
+    the largest disparity + 1).
+    """
+    h, w = disparity.shape
+    if np.issubdtype(disparity.dtype, np.integer):
+        d = disparity.astype(np.int32, copy=False)
+    else:
+        d = np.where(np.isfinite(disparity), disparity, -1).astype(np.int32)
+    top = int(d.max())
+    if n_bins is None:
+        n_bins = max(top + 1, 1)
+    ok = d >= 0
+    if top >= n_bins:
+        ok &= d < n_bins
+    flat = np.where(ok, d + (np.arange(h, dtype=np.int32) * n_bins)[:, None], h * n_bins)
+    counts = np.bincount(flat.ravel(), minlength=h * n_bins + 1)[: h * n_bins]
+    return counts.reshape(h, n_bins).astype(np.float32)
+
+
+def _g2_kernels(sigma: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """Separable factors of the second-derivative-of-Gaussian basis G2a, G2b, G2c."""
+    half = max(int(np.floor(4 * sigma)), 1)
+    x = np.arange(-half, half + 1, dtype=np.float64)
+    g = np.exp(-(x**2) / (2 * sigma**2))
+    norm = 1.0 / (sigma * np.sqrt(2 * np.pi))
+    gxx = g * (x**2 / sigma**4 - 1 / sigma**2)
+    gx = g * x / sigma**2
+    # (kernel along columns x, kernel along rows y)
+    return (gxx * norm, g), (gx * norm, gx), (g * norm, gxx)
+
+
+def steerable_responses(vdis: np.ndarray, sigma: float = 3.0, angles_deg: tuple[float, ...] = (0.0, 45.0, 90.0)) -> np.ndarray:
+    """Stage IV: steerable filter with second derivatives of Gaussian (Freeman & Adelson).
+
+    The oriented response is ``cos^2 t * I2a + sin^2 t * I2c - 2 cos t sin t * I2b``
+    with the basis filtered by replicated-border correlation (as the reference).
+    Returns an ``len(angles) x rows x cols`` array.
+    """
+    src = np.ascontiguousarray(vdis, np.float32)
+    kernels = [(kx.astype(np.float32), ky.astype(np.float32)) for kx, ky in _g2_kernels(sigma)]
+    i2a, i2b, i2c = (
+        cv2.sepFilter2D(src, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_REPLICATE) for kx, ky in kernels
+    )
+    out = np.empty((len(angles_deg),) + src.shape, np.float32)
+    for k, a in enumerate(angles_deg):
+        t = -np.deg2rad(a)
+        out[k] = np.cos(t) ** 2 * i2a + np.sin(t) ** 2 * i2c - 2 * np.cos(t) * np.sin(t) * i2b
+    return out
+
+
+def filter_vdisparity(
+    vdis: np.ndarray, sigma: float = 3.0, angles_deg: tuple[float, ...] = (0.0, 45.0, 90.0), threshold: float = 30.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Stage IV: keep the cells whose max-min steerable response exceeds ``threshold``.
+
+    Returns ``(spread, mask)``: the max-min response and the binary filtered map.
+    """
+    resp = steerable_responses(vdis, sigma, angles_deg)
+    spread = resp.max(axis=0) - resp.min(axis=0)
+    return spread, spread > threshold
+
+
+def _remove_rightmost_runs(bw: np.ndarray) -> np.ndarray:
+    """Clear, in every row, the right-most run of edge pixels (a quirk of the demo).
+
+    For a thick band in the v-disparity map this removes the band's
+    large-disparity edge and keeps its small-disparity one.
+    """
+    out = bw.copy()
+    n = bw.shape[1]
+    has = bw.any(axis=1)
+    last = n - 1 - np.argmax(bw[:, ::-1], axis=1)  # right-most edge pixel
+    cols = np.arange(n)[None, :]
+    # the run ends where, scanning left from `last`, the first gap appears
+    gap = (~bw) & (cols < last[:, None])
+    start = np.where(gap.any(axis=1), n - 1 - np.argmax(gap[:, ::-1], axis=1) + 1, 0)
+    run = (cols >= start[:, None]) & (cols <= last[:, None]) & has[:, None]
+    out[run] = False
+    return out
+
+
+def _extend_line(bw: np.ndarray, p1: list[int], p2: list[int], interval: int = 5, reach: int = 3) -> tuple[list[int], list[int]]:
+    """The demo's line extension, in its own 1-based (x, y) coordinates.
+
+    Steps ``interval`` columns outwards from each end along the current line and
+    moves the end to the left-most edge pixel within ``reach`` columns of the
+    predicted position, until no edge pixel is found.
+    """
+    height, width = bw.shape
+    left_ok, right_ok = True, True
+    guard = 0
+    while guard < 10 * (width + height):
+        guard += 1
+        can_left = left_ok and p1[0] > interval and p1[1] > 1
+        can_right = right_ok and p2[0] < width - interval + 1 and p2[1] < height
+        if not (can_left or can_right):
+            break
+        dx = p2[0] - p1[0]
+        if dx == 0:
+            break
+        if can_left:
+            tx = p1[0] - interval
+            ty = int(mc.round_half_away(p1[1] - interval * (p2[1] - p1[1]) / dx))
+            lo = max(1, tx - reach)
+            hi = min(width, tx + reach)
+            seg = bw[ty - 1, lo - 1 : hi] if 1 < ty <= height else np.zeros(0, bool)
+            if seg.any():
+                p1 = [lo + int(np.argmax(seg)), ty]
+            else:
+                left_ok = False
+        dx = p2[0] - p1[0]
+        if dx == 0:
+            break
+        if can_right:
+            tx = p2[0] + interval
+            ty = int(mc.round_half_away(p2[1] + interval * (p2[1] - p1[1]) / dx))
+            lo = max(1, tx - reach)
+            hi = min(tx + reach, width)
+            seg = bw[ty - 1, lo - 1 : hi] if 1 <= ty < height else np.zeros(0, bool)
+            if seg.any():
+                p2 = [lo + int(np.argmax(seg)), ty]
+            else:
+                right_ok = False
+    return p1, p2
+
+
+def _edges_for_hough(mask: np.ndarray, detector: str = "matlab") -> np.ndarray:
+    if detector == "opencv":
+        edges = cv2.Canny(mask.astype(np.uint8) * 255, 100, 200, L2gradient=True) > 0
+    else:
+        edges = mc.canny(mask.astype(np.float64))
+    return _remove_rightmost_runs(edges)
+
+
+def dominant_line_reference(
+    mask: np.ndarray, fill_gap: float = 20.0, min_length: float = 40.0, detector: str = "matlab"
+) -> tuple[VDisparityLine | None, np.ndarray]:
+    """The authors' demo: Canny edges, the single strongest Hough cell, its longest
+    segment, extended along the edges.  Returns ``(line or None, edge map)``.
+    """
+    bw = _edges_for_hough(mask, detector)
+    if not bw.any():
+        return None, bw
+    H, theta, rho = mc.hough(bw)
+    peak = mc.houghpeak(H)
+    if peak is None:
+        return None, bw
+    segs = mc.houghlines(bw, theta, rho, peak, fill_gap, min_length)
+    if not segs:
+        return None, bw
+    best = max(segs, key=lambda s: s.length_sq)  # first of equals, as MATLAB's max
+    p1 = [int(best.x1) + 1, int(best.y1) + 1]
+    p2 = [int(best.x2) + 1, int(best.y2) + 1]
+    p1, p2 = _extend_line(bw, p1, p2)
+    return VDisparityLine(p1[0] - 1.0, p1[1] - 1.0, p2[0] - 1.0, p2[1] - 1.0), bw
+
+
+def _houghpeaks(H: np.ndarray, n_peaks: int, threshold_ratio: float = 0.5) -> list[tuple[int, int]]:
+    """MATLAB ``houghpeaks``: strongest cells, suppressing a neighbourhood around each."""
+    nh = np.maximum(2 * np.ceil(np.array(H.shape) / 50 / 2) + 1, 1).astype(int)
+    hr, ht = nh // 2
+    Hn = H.astype(np.float64).copy()
+    thresh = threshold_ratio * H.max()
+    peaks = []
+    n_theta = H.shape[1]
+    while len(peaks) < n_peaks:
+        p = mc.houghpeak(Hn)
+        if p is None or Hn[p] < thresh:
+            break
+        peaks.append(p)
+        r0, r1 = max(p[0] - hr, 0), min(p[0] + hr, H.shape[0] - 1)
+        Hn[r0 : r1 + 1, max(p[1] - ht, 0) : min(p[1] + ht, n_theta - 1) + 1] = 0
+        # theta wraps: cells across -90/90 are antisymmetric in rho
+        if p[1] - ht < 0 or p[1] + ht >= n_theta:
+            tt = np.arange(p[1] - ht, p[1] + ht + 1)
+            wrap = tt[(tt < 0) | (tt >= n_theta)] % n_theta
+            rr = np.arange(r0, r1 + 1)
+            Hn[np.ix_(H.shape[0] - 1 - rr, wrap)] = 0
+    return peaks
+
+
+def read_lines_paper(
+    mask: np.ndarray,
+    baseline_mm: float,
+    row_scale: float,
+    min_height_mm: float = 50.0,
+    max_lines: int = 10,
+    fill_gap: float = 20.0,
+    min_length: float = 40.0,
+    detector: str = "matlab",
+) -> LineReading:
+    """The paper's reading of several Hough lines (Sec. III-B, after Gao et al.).
+
+    The dominant line (the most Hough votes among the segments) is the drivable
+    area; the line of smallest disparity is the plane at infinity; every other
+    line is a road anomaly, dropped when its metric height is under
+    ``min_height_mm``.  An object spanning ``L`` processing rows at disparity
+    ``d`` is ``L * row_scale * b / d`` millimetres tall, since depth / focal length
+    equals ``b / d`` (Eq. 4).
+    """
+    bw = _edges_for_hough(mask, detector)
+    if not bw.any():
+        return LineReading(None)
+    H, theta, rho = mc.hough(bw)
+    segs: list[mc.HoughSegment] = []
+    for peak in _houghpeaks(H, max_lines):
+        segs.extend(mc.houghlines(bw, theta, rho, peak, fill_gap, min_length))
+    if not segs:
+        return LineReading(None)
+
+    def as_line(s: mc.HoughSegment) -> VDisparityLine:
+        if s.y1 <= s.y2:
+            return VDisparityLine(s.x1, s.y1, s.x2, s.y2)
+        return VDisparityLine(s.x2, s.y2, s.x1, s.y1)
+
+    lines = [as_line(s) for s in segs]
+    dom_idx = int(np.argmax([s.votes for s in segs]))
+    drivable = lines[dom_idx]
+    rest = [ln for i, ln in enumerate(lines) if i != dom_idx]
+    infinity = None
+    if rest:
+        inf_idx = int(np.argmin([min(ln.d1, ln.d2) for ln in rest]))
+        infinity = rest.pop(inf_idx)
+    anomalies, dropped = [], []
+    for ln in rest:
+        d = max((ln.d1 + ln.d2) / 2.0, 1e-6)
+        height_mm = ln.row_length * row_scale * baseline_mm / d
+        (anomalies if height_mm >= min_height_mm else dropped).append(ln)
+    return LineReading(drivable, infinity, tuple(anomalies), tuple(dropped), tuple(lines))
