@@ -8,12 +8,26 @@ paper's Table I does; per-frame metrics use each frame's own matrix.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .fusion import CLASS_NAMES
 
-__all__ = ["confusion_matrix", "ClassScores", "Scores", "scores_from_confusion", "format_table", "scores_to_json"]
+if TYPE_CHECKING:
+    from .geometry import FrameGeometry
+
+__all__ = [
+    "confusion_matrix",
+    "ClassScores",
+    "Scores",
+    "scores_from_confusion",
+    "format_table",
+    "scores_to_json",
+    "FolderEvaluation",
+    "evaluate_folders",
+]
 
 N_CLASSES = len(CLASS_NAMES)
 
@@ -103,3 +117,65 @@ def scores_to_json(pooled: Scores, frames: dict[str, Scores]) -> dict:
             for name, s in frames.items()
         },
     }
+
+
+@dataclass(frozen=True)
+class FolderEvaluation:
+    pooled: Scores
+    frames: dict[str, Scores]
+    problems: list[str]
+    """Frames that could not be compared (missing or unreadable prediction, size mismatch)."""
+
+
+def _label_folder(path: Path) -> Path:
+    """Accept a folder of label PNGs, or a folder with a ``label/`` subfolder."""
+    path = Path(path)
+    if (path / "label").is_dir() and not any(path.glob("*.png")):
+        return path / "label"
+    return path
+
+
+def evaluate_folders(pred_dir: str | Path, gt_dir: str | Path, geometry: "FrameGeometry | None" = None) -> FolderEvaluation:
+    """Compare every ground-truth label with the prediction of the same name.
+
+    Ground truth at full resolution is cropped and nearest-resized to the
+    processing geometry; so is a full-size prediction.  Raises
+    :class:`~drivable.dataset.DatasetError` when a folder is missing or empty.
+    """
+    from .dataset import DatasetError, read_label
+    from .geometry import GMRPD_GEOMETRY
+
+    geometry = geometry or GMRPD_GEOMETRY
+    pred_root, gt_root = _label_folder(pred_dir), _label_folder(gt_dir)
+    for root, what in ((pred_root, "prediction"), (gt_root, "ground-truth")):
+        if not root.is_dir():
+            raise DatasetError(f"{root}: {what} folder not found")
+    gts = sorted(p for p in gt_root.iterdir() if p.suffix.lower() == ".png")
+    if not gts:
+        raise DatasetError(f"{gt_root}: no ground-truth label PNGs")
+    total = np.zeros((N_CLASSES, N_CLASSES), np.int64)
+    frames: dict[str, Scores] = {}
+    problems: list[str] = []
+    for gt_path in gts:
+        pred_path = pred_root / gt_path.name
+        try:
+            if not pred_path.is_file():
+                raise DatasetError(f"{pred_path}: no prediction for ground truth {gt_path.name}")
+            gt = geometry.nearest_to_proc(read_label(gt_path))
+            pred = read_label(pred_path)
+            if pred.shape != geometry.proc_shape:
+                if pred.shape != geometry.full_shape:
+                    raise DatasetError(
+                        f"{pred_path}: prediction is {pred.shape[1]}x{pred.shape[0]}, expected "
+                        f"{geometry.proc_width}x{geometry.proc_height} or {geometry.full_width}x{geometry.full_height}"
+                    )
+                pred = geometry.nearest_to_proc(pred)
+            conf = confusion_matrix(pred, gt)
+        except (DatasetError, ValueError) as exc:
+            problems.append(str(exc))
+            continue
+        total += conf
+        frames[gt_path.stem] = scores_from_confusion(conf)
+    if not frames:
+        raise DatasetError(f"no frame of {gt_root} could be compared: " + "; ".join(problems[:3]))
+    return FolderEvaluation(scores_from_confusion(total), frames, problems)

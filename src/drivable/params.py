@@ -46,6 +46,10 @@ class SSLGParams:
     edge_detector: Literal["matlab", "opencv"] = "matlab"
     """Edges of the filtered v-disparity map before the Hough transform: a port of
     MATLAB's ``edge(.., 'canny')`` (the demo) or OpenCV's Canny (faster)."""
+    min_ground_slope: float = 0.005
+    """A ground line's disparity must grow downwards by more than this per row
+    (Eq. 5: ``b cos(theta) / m`` per row); flatter lines (walls, Eq. 6) are
+    no ground."""
     hough_fill_gap: float = 20.0
     hough_min_length: float = 40.0
     max_lines: int = 10

@@ -235,7 +235,7 @@ def generate_label_prepared(
     result = SSLGResult(
         np.full(shape, UNKNOWN, np.uint8), "ok", "", frame, params, vdis, spread, vmask, reading
     )
-    if reading.drivable is None or reading.drivable.v2 <= reading.drivable.v1:
+    if reading.drivable is None or not reading.drivable.slope > params.min_ground_slope:
         result.status, result.message = "no_ground_line", "no ground line found in the v-disparity map; labelled all unknown"
         result.timings_ms = timer.times
         return result

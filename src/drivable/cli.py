@@ -1,0 +1,131 @@
+"""The ``drivable`` command.
+
+    drivable label DATA_DIR --out OUT_DIR [--mode default|reference|paper] [--workers N] [--vis]
+    drivable evaluate PRED_DIR GT_DIR [--json FILE]
+
+Exit status: 0 when every frame was processed, 1 when any frame failed (the
+others are still written), 2 for unusable arguments or folders.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .dataset import DatasetError, write_json
+from .geometry import D415, CameraModel
+from .params import MODES
+
+__all__ = ["main", "build_parser"]
+
+
+def _camera_from_args(args: argparse.Namespace) -> CameraModel:
+    return CameraModel(
+        focal_px=args.focal,
+        baseline_mm=args.baseline,
+        cx=args.cx,
+        cy=args.cy,
+        max_depth_mm=args.max_depth_mm,
+    )
+
+
+def _add_camera_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("camera (defaults: Intel RealSense D415 as used for GMRPD)")
+    g.add_argument("--focal", type=float, default=D415.focal_px, help="focal length in full-resolution pixels (%(default)s)")
+    g.add_argument("--baseline", type=float, default=D415.baseline_mm, help="stereo baseline in mm (%(default)s)")
+    g.add_argument("--cx", type=float, default=None, help="principal point column (default: image centre)")
+    g.add_argument("--cy", type=float, default=None, help="principal point row (default: image centre)")
+    g.add_argument("--max-depth-mm", type=float, default=D415.max_depth_mm, help="depth beyond this is invalid (%(default)s)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="drivable",
+        description="Self-supervised drivable-area and road-anomaly labels from RGB-D frames.",
+    )
+    parser.add_argument("--version", action="version", version=f"drivable {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("label", help="label a GMRPD-layout folder with the self-supervised label generator")
+    p.add_argument("data_dir", type=Path, help="folder with rgb/ and depth_u16/ (GMRPD layout)")
+    p.add_argument("--out", type=Path, required=True, help="output folder (label/, and vis/ + stages/ with --vis)")
+    p.add_argument("--mode", choices=sorted(MODES), default="default", help="label generator preset (%(default)s)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (%(default)s)")
+    p.add_argument("--vis", action="store_true", help="also write overlays (vis/) and a figure of the stages (stages/)")
+    p.add_argument("--full-size", action="store_true", help="also write labels mapped back to the full frame (label_full/)")
+    p.add_argument("--split", choices=["train", "val", "test"], default=None, help="label only the frames of this split list")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_camera_flags(p)
+
+    p = sub.add_parser("evaluate", help="score predicted labels against hand labels (Table I)")
+    p.add_argument("pred_dir", type=Path, help="folder of predicted label PNGs (or an output folder holding label/)")
+    p.add_argument("gt_dir", type=Path, help="folder of ground-truth label PNGs (or a dataset folder holding label/)")
+    p.add_argument("--json", type=Path, default=None, help="also write the scores as JSON")
+    p.add_argument("--name", default=None, help="row name in the table (default: the prediction folder's name)")
+    return parser
+
+
+def _cmd_label(args: argparse.Namespace) -> int:
+    from .labelling import LabelJob, label_dataset
+
+    if args.workers < 1:
+        print("error: --workers must be at least 1", file=sys.stderr)
+        return 2
+    job = LabelJob(args.out, args.mode, camera=_camera_from_args(args), vis=args.vis, full_size=args.full_size)
+    t0 = time.perf_counter()
+    try:
+        outcomes = label_dataset(args.data_dir, job, args.workers, args.split, progress=not args.quiet)
+    except DatasetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    elapsed = time.perf_counter() - t0
+    failed = [o for o in outcomes if o.failed]
+    no_ground = [o for o in outcomes if o.status == "no_ground_line"]
+    for o in no_ground:
+        print(f"warning: {o.name}: {o.message}", file=sys.stderr)
+    for o in failed:
+        print(f"FAILED {o.name}: {o.message}", file=sys.stderr)
+    ok = len(outcomes) - len(failed)
+    print(
+        f"{len(outcomes)} frames in {elapsed:.1f} s ({len(outcomes) / max(elapsed, 1e-9):.1f} frames/s, "
+        f"{args.workers} worker{'s' if args.workers > 1 else ''}): {ok} labelled "
+        f"({len(no_ground)} without a ground line, labelled all unknown), {len(failed)} failed"
+    )
+    print(f"labels in {args.out / 'label'}" + (f", figures in {args.out / 'vis'} and {args.out / 'stages'}" if args.vis else ""))
+    return 1 if failed else 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from .metrics import evaluate_folders, format_table, scores_to_json
+
+    try:
+        ev = evaluate_folders(args.pred_dir, args.gt_dir)
+    except DatasetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    name = args.name or (args.pred_dir.parent.name if args.pred_dir.name == "label" else args.pred_dir.name) or "prediction"
+    print(f"{len(ev.frames)} frames, pooled confusion matrix (as Table I), values in %:")
+    print(format_table({name: ev.pooled}))
+    print()
+    print("per frame mIoU: " + ", ".join(f"{k} {100 * v.miou:.1f}" for k, v in ev.frames.items()))
+    for p in ev.problems:
+        print(f"FAILED {p}", file=sys.stderr)
+    if args.json is not None:
+        write_json(args.json, scores_to_json(ev.pooled, ev.frames))
+        print(f"scores written to {args.json}")
+    return 1 if ev.problems else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    handlers = {"label": _cmd_label, "evaluate": _cmd_evaluate}
+    return handlers[args.command](args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,190 @@
+"""Reading GMRPD-layout folders and writing outputs atomically.
+
+A dataset folder holds ``rgb/``, ``depth_u16/`` (uint16 millimetres),
+optionally ``depth_u8/`` and ``label/`` (uint8: 0 unknown, 1 drivable,
+2 anomaly), with matching file names, and optionally split lists
+``train.txt`` / ``val.txt`` / ``test.txt`` (one frame name per line, with or
+without extension).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "DatasetError",
+    "FrameRef",
+    "list_frames",
+    "read_split",
+    "read_rgb",
+    "read_depth",
+    "read_label",
+    "write_png",
+    "write_json",
+    "IMAGE_SUFFIXES",
+]
+
+IMAGE_SUFFIXES = (".png",)
+
+
+class DatasetError(ValueError):
+    """A problem with a dataset folder or one of its files; the message names it."""
+
+
+@dataclass(frozen=True)
+class FrameRef:
+    """Paths of one frame; ``depth`` or ``label`` is None when the file is missing."""
+
+    name: str
+    rgb: Path
+    depth: Path | None
+    label: Path | None = None
+
+    @property
+    def stem(self) -> str:
+        return Path(self.name).stem
+
+
+def _images(folder: Path) -> dict[str, Path]:
+    return {p.name: p for p in sorted(folder.iterdir()) if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES}
+
+
+def read_split(data_dir: Path, split: str) -> list[str]:
+    """Frame stems listed in ``data_dir/<split>.txt``."""
+    path = Path(data_dir) / f"{split}.txt"
+    if not path.is_file():
+        raise DatasetError(f"{path}: split list not found")
+    names = [ln.strip() for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    return [Path(n).stem for n in names]
+
+
+def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef]:
+    """The frames of a GMRPD-layout folder, sorted by name.
+
+    Raises :class:`DatasetError` when the folder or its ``rgb/`` folder is
+    missing or holds no PNG.  A frame whose depth is missing is still listed
+    (``depth=None``) so that a batch can report it and go on.
+    """
+    root = Path(data_dir)
+    if not root.exists():
+        raise DatasetError(f"{root}: no such folder")
+    if not root.is_dir():
+        raise DatasetError(f"{root}: not a folder")
+    rgb_dir = root / "rgb"
+    if not rgb_dir.is_dir():
+        raise DatasetError(f"{root}: no rgb/ folder (expected the GMRPD layout rgb/, depth_u16/, label/)")
+    rgbs = _images(rgb_dir)
+    if not rgbs:
+        raise DatasetError(f"{rgb_dir}: no PNG images")
+    depth_dir = root / "depth_u16"
+    depths = _images(depth_dir) if depth_dir.is_dir() else {}
+    label_dir = root / "label"
+    labels = _images(label_dir) if label_dir.is_dir() else {}
+    if split is not None:
+        wanted = read_split(root, split)
+        by_stem = {Path(n).stem: n for n in rgbs}
+        missing = [s for s in wanted if s not in by_stem]
+        if missing:
+            raise DatasetError(f"{root / (split + '.txt')}: {len(missing)} listed frames have no rgb/ image, e.g. {missing[0]}")
+        names = [by_stem[s] for s in wanted]
+    else:
+        names = list(rgbs)
+    return [FrameRef(n, rgbs[n], depths.get(n), labels.get(n)) for n in names]
+
+
+def _imread(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise DatasetError(f"{path}: file not found")
+    data = np.fromfile(str(path), dtype=np.uint8)
+    if data.size == 0:
+        raise DatasetError(f"{path}: empty file")
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise DatasetError(f"{path}: unreadable or truncated image")
+    return image
+
+
+def read_rgb(path: str | Path) -> np.ndarray:
+    """An 8-bit colour image as HxWx3 uint8 RGB (an alpha channel is dropped)."""
+    path = Path(path)
+    image = _imread(path)
+    if image.dtype != np.uint8:
+        raise DatasetError(f"{path}: colour image must be 8-bit, got {image.dtype}")
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise DatasetError(f"{path}: expected a 3-channel colour image, got shape {image.shape}")
+    return cv2.cvtColor(image, cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+
+
+def read_depth(path: str | Path) -> np.ndarray:
+    """A depth image as HxW uint16 millimetres (0 = no measurement)."""
+    path = Path(path)
+    image = _imread(path)
+    if image.ndim != 2:
+        raise DatasetError(f"{path}: depth must be single-channel, got shape {image.shape}")
+    if image.dtype == np.uint8:
+        raise DatasetError(
+            f"{path}: depth is 8-bit; expected 16-bit millimetres (depth_u16/, not the normalised depth_u8/)"
+        )
+    if image.dtype != np.uint16:
+        raise DatasetError(f"{path}: depth must be uint16 millimetres, got {image.dtype}")
+    return image
+
+
+def read_label(path: str | Path) -> np.ndarray:
+    """A label map as HxW uint8 with values 0 (unknown), 1 (drivable), 2 (anomaly)."""
+    path = Path(path)
+    image = _imread(path)
+    if image.ndim == 3:
+        if not (np.all(image[..., :1] == image[..., 1:3])):
+            raise DatasetError(f"{path}: label must be single-channel (0/1/2), got a colour image")
+        image = image[..., 0]
+    if image.dtype != np.uint8:
+        raise DatasetError(f"{path}: label must be uint8, got {image.dtype}")
+    bad = np.setdiff1d(np.unique(image), [0, 1, 2])
+    if bad.size:
+        raise DatasetError(f"{path}: label holds values {bad.tolist()} outside 0 (unknown), 1 (drivable), 2 (anomaly)")
+    return image
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_png(path: str | Path, image: np.ndarray, rgb: bool = False) -> None:
+    """Write a PNG atomically (a temporary file, then a rename); ``rgb`` images are RGB order."""
+    if rgb:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:
+        raise DatasetError(f"{path}: could not encode PNG")
+    _atomic_write(Path(path), buf.tobytes())
+
+
+def write_json(path: str | Path, record: dict) -> None:
+    """Write JSON atomically."""
+    _atomic_write(Path(path), (json.dumps(record, indent=2, default=_json_default) + "\n").encode())
+
+
+def _json_default(obj: object) -> object:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj)}")

@@ -1,0 +1,124 @@
+"""Labelling a whole GMRPD-layout folder: worker processes, a progress bar, atomic
+outputs, and a per-frame outcome so that one bad frame never stops the batch.
+
+Outputs under ``out_dir``:
+``label/NAME.png``   the label (uint8 0/1/2) at the processing size,
+``label/NAME.json``  the frame's record (camera pose, anomalies, status),
+``label_full/NAME.png``  the label mapped back to the full frame (``full_size``),
+``vis/NAME.png``     the label overlaid on the RGB image (``vis``),
+``stages/NAME.png``  a figure of every stage, like Fig. 3 (``vis``).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+from tqdm import tqdm
+
+from .dataset import DatasetError, FrameRef, list_frames, read_depth, read_rgb, write_json, write_png
+from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry
+from .params import SSLGParams, params_for_mode
+from .sslg import FrameError, generate_label
+
+__all__ = ["LabelJob", "FrameOutcome", "label_frame", "label_frames", "label_dataset"]
+
+
+@dataclass(frozen=True)
+class LabelJob:
+    out_dir: Path
+    mode: str = "default"
+    params: SSLGParams | None = None
+    camera: CameraModel = D415
+    geometry: FrameGeometry = GMRPD_GEOMETRY
+    vis: bool = False
+    full_size: bool = False
+
+    @property
+    def resolved_params(self) -> SSLGParams:
+        return self.params if self.params is not None else params_for_mode(self.mode)
+
+
+@dataclass(frozen=True)
+class FrameOutcome:
+    name: str
+    status: str
+    """``ok``, ``no_ground_line`` (labelled all unknown) or ``failed`` (nothing written)."""
+    message: str = ""
+    seconds: float = 0.0
+
+    @property
+    def failed(self) -> bool:
+        return self.status == "failed"
+
+
+def label_frame(ref: FrameRef, job: LabelJob) -> FrameOutcome:
+    """Label one frame and write its outputs; never raises for a bad frame."""
+    t0 = time.perf_counter()
+    try:
+        if ref.depth is None:
+            raise DatasetError(f"{ref.rgb}: no matching depth image depth_u16/{ref.name}")
+        rgb = read_rgb(ref.rgb)
+        depth = read_depth(ref.depth)
+        try:
+            result = generate_label(rgb, depth, job.resolved_params, job.camera, job.geometry)
+        except FrameError as exc:
+            raise DatasetError(f"{ref.rgb} / {ref.depth}: {exc}") from None
+        out = Path(job.out_dir)
+        write_png(out / "label" / ref.name, result.label)
+        if job.full_size:
+            write_png(out / "label_full" / ref.name, job.geometry.label_to_full(result.label))
+        record = {"name": ref.name, "mode": job.mode, "rgb": str(ref.rgb), "depth": str(ref.depth), **result.summary()}
+        write_json(out / "label" / f"{ref.stem}.json", record)
+        if job.vis:
+            from .visualize import overlay, stage_figure
+
+            write_png(out / "vis" / ref.name, overlay(result.frame.rgb, result.label), rgb=True)
+            stage_figure(result, out / "stages" / ref.name, title=f"{ref.name} ({job.mode} mode)")
+        return FrameOutcome(ref.name, result.status, result.message, time.perf_counter() - t0)
+    except (DatasetError, OSError) as exc:
+        return FrameOutcome(ref.name, "failed", str(exc), time.perf_counter() - t0)
+
+
+def _init_worker() -> None:
+    cv2.setNumThreads(1)
+
+
+def _run(args: tuple[FrameRef, LabelJob]) -> FrameOutcome:
+    return label_frame(*args)
+
+
+def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress: bool = True) -> list[FrameOutcome]:
+    """Label ``refs`` with ``workers`` processes; outcomes in input order."""
+    tasks = [(r, job) for r in refs]
+    bar = tqdm(total=len(tasks), desc=f"labelling ({job.mode})", unit="frame", disable=not progress)
+    outcomes: list[FrameOutcome] = []
+    try:
+        if workers <= 1:
+            _init_worker()
+            for t in tasks:
+                outcomes.append(_run(t))
+                bar.update()
+        else:
+            ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+            with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker) as pool:
+                for outcome in pool.imap(_run, tasks, chunksize=1):
+                    outcomes.append(outcome)
+                    bar.update()
+    finally:
+        bar.close()
+    return outcomes
+
+
+def label_dataset(
+    data_dir: str | Path, job: LabelJob, workers: int = 1, split: str | None = None, progress: bool = True
+) -> list[FrameOutcome]:
+    """Label every frame of a GMRPD-layout folder.  Raises :class:`DatasetError`
+    only for a missing or empty folder; per-frame problems are outcomes."""
+    refs = list_frames(data_dir, split)
+    os.makedirs(job.out_dir, exist_ok=True)
+    return label_frames(refs, job, workers, progress)
