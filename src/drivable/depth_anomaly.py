@@ -14,7 +14,7 @@ import numpy as np
 
 from . import matlab_compat as mc
 
-__all__ = ["fill_holes", "hole_components", "depth_anomaly_map"]
+__all__ = ["fill_holes", "hole_components", "enclosed_holes", "depth_anomaly_map"]
 
 
 def fill_holes(mask: np.ndarray) -> np.ndarray:
@@ -61,6 +61,31 @@ def hole_components(
     keep = (sizes > min_size) & (sizes < max_size)
     keep[0] = False
     return fill_holes(keep[comp] & (non > 0))
+
+
+def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None) -> np.ndarray:
+    """Holes of the drivable area, optionally closed on the far side by ``closure``.
+
+    A hole is a 4-connected region that neither the drivable area nor the
+    closure covers and that does not reach the image border through them.
+    With a closure, a hole is kept only when it touches the drivable area at
+    least as much as the closure (it stands on the drivable area rather than
+    in the far background).  Returns the mask of kept holes.
+    """
+    if closure is None or not closure.any():
+        return fill_holes(drivable) & ~drivable
+    wall = drivable | closure
+    holes = fill_holes(wall) & ~wall
+    n, comp = cv2.connectedComponents(holes.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return holes
+    ring = cv2.dilate(comp.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int32)
+    ring[holes] = 0
+    on_drivable = np.bincount(ring[drivable].ravel(), minlength=n)
+    on_closure = np.bincount(ring[closure & ~drivable].ravel(), minlength=n)
+    keep = on_drivable >= on_closure
+    keep[0] = False
+    return keep[comp]
 
 
 def depth_anomaly_map(holes: np.ndarray, lines_mask: np.ndarray | None = None) -> np.ndarray:

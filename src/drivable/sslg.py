@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from . import matlab_compat as mc
-from .depth_anomaly import depth_anomaly_map, fill_holes, hole_components
+from .depth_anomaly import depth_anomaly_map, enclosed_holes, hole_components
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line
 from .fusion import ANOMALY, CLASS_NAMES, UNKNOWN, final_label, fuse_anomaly_maps
 from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry
@@ -262,8 +262,10 @@ def generate_label_prepared(
 
     result.fused = fuse_anomaly_maps(result.rgb_anomaly, result.depth_anomaly, params.alpha)
     drivable_label = result.drivable
-    if params.drivable_includes_holes or params.ground_model == "plane":
+    if params.drivable_includes_holes:
         drivable_label = result.anomaly_region
+    elif params.ground_model == "plane":  # holes that are no anomaly are ground with missing depth
+        drivable_label = result.anomaly_region & (result.plane.disparity(shape) > max_ground_disparity_range(params, camera))
     result.label, anomaly = final_label(
         result.fused, drivable_label, params.kappa, params.kappa_inclusive, params.anomaly_median, params.anomaly_seed
     )
@@ -324,11 +326,19 @@ def _drivable_by_plane(result: SSLGResult, params: SSLGParams, camera: CameraMod
     ground_disp = plane.disparity(shape)
     height = height_above_ground(frame.disparity, ground_disp, cam_h)
     result.height_mm = height
-    in_range = ground_disp > max_ground_disparity_range(params, camera)
+    d_min = max_ground_disparity_range(params, camera)
+    in_range = ground_disp > d_min
     with np.errstate(invalid="ignore"):
         ground = (np.abs(height) < params.anomaly_height_mm) & in_range
+        near = frame.disparity >= d_min
     result.drivable = mc.medfilt2_binary(ground, params.drivable_median) if params.drivable_median > 1 else ground
-    region = fill_holes(result.drivable)
+    # Holes of the drivable area (stage VI).  Far or unmeasured pixels where the
+    # ground lies beyond the trusted range close the area's far side, so that an
+    # object standing in range but rising above the range limit in the image is
+    # still enclosed, as long as it touches the drivable area more than that
+    # closure; only pixels in range (by the ground or their own depth) count.
+    beyond = (ground_disp > 0) & ~in_range & ~near
+    region = result.drivable | (enclosed_holes(result.drivable, beyond) & (in_range | near))
     result.anomaly_region = region
     with np.errstate(invalid="ignore"):
         evidence = np.clip(height / params.anomaly_height_mm, 0.0, 1.0)
