@@ -19,11 +19,9 @@ __all__ = ["fill_holes", "hole_components", "enclosed_holes", "depth_anomaly_map
 
 def fill_holes(mask: np.ndarray) -> np.ndarray:
     """MATLAB ``imfill(mask, 'holes')``: set every 0-region not 4-connected to the border."""
-    m = np.pad(mask.astype(np.uint8), 1)
-    flood = m.copy()
-    ff_mask = np.zeros((m.shape[0] + 2, m.shape[1] + 2), np.uint8)
-    cv2.floodFill(flood, ff_mask, (0, 0), 2, flags=4)
-    return (flood != 2)[1:-1, 1:-1]
+    flood = cv2.copyMakeBorder(mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    cv2.floodFill(flood, None, (0, 0), 2, flags=4)
+    return flood[1:-1, 1:-1] != 2
 
 
 def hole_components(
@@ -79,10 +77,13 @@ def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None) -> n
     n, comp = cv2.connectedComponents(holes.astype(np.uint8), connectivity=8)
     if n <= 1:
         return holes
-    ring = cv2.dilate(comp.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int32)
+    label_type = np.uint16 if n < 65536 else np.float32
+    ring = cv2.dilate(comp.astype(label_type), np.ones((3, 3), np.uint8))
     ring[holes] = 0
-    on_drivable = np.bincount(ring[drivable].ravel(), minlength=n)
-    on_closure = np.bincount(ring[closure & ~drivable].ravel(), minlength=n)
+    rr, cc = np.nonzero(ring)
+    owner = ring[rr, cc].astype(np.int64)
+    on_drivable = np.bincount(owner, weights=drivable[rr, cc], minlength=n)
+    on_closure = np.bincount(owner, weights=closure[rr, cc] & ~drivable[rr, cc], minlength=n)
     keep = on_drivable >= on_closure
     keep[0] = False
     return keep[comp]

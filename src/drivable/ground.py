@@ -136,8 +136,7 @@ def height_above_ground(disparity: np.ndarray, ground_disparity: np.ndarray, cam
 def hysteresis(weak: np.ndarray, strong: np.ndarray) -> np.ndarray:
     """The 8-connected components of ``weak`` that contain a ``strong`` pixel."""
     n, comp = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
-    keep = np.zeros(n, bool)
-    keep[np.unique(comp[strong & weak])] = True
+    keep = np.bincount(comp[strong & weak], minlength=n) > 0
     keep[0] = False
     return keep[comp]
 
