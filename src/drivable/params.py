@@ -75,8 +75,14 @@ class SSLGParams:
     effect on R_o is far below the pixel quantisation; see ``rgb_anomaly``)."""
     rgb_work_scale: int = 1
     """Compute the whole RGB anomaly map this many times smaller and interpolate."""
+    rgb_surround: Literal["image", "drivable"] = "image"
+    """What a pixel's colour is compared with: the blurred whole image
+    (Algorithm 1) or the blurred drivable area only (normalised convolution)."""
     exact_lab: bool = True
-    rgb_normalisation: Literal["global", "row", "percentile"] = "global"
+    rgb_normalisation: Literal["global", "row", "percentile", "colour"] = "global"
+    rgb_delta_e: float = 30.0
+    """For ``colour`` normalisation: the CIELAB colour difference that counts as
+    certain (R_f = 1)."""
 
     # --- VII: fusion (Eq. 7) and Algorithm 2
     alpha: float = 0.5
@@ -97,6 +103,11 @@ class SSLGParams:
     range where the depth error ``Z^2 * noise / (f b)`` reaches the anomaly
     height (6.1 m for the D415); 0 disables the limit."""
     plane_iterations: int = 4
+    plane_seed_band_px: float = 6.0
+    """Pixels within this many disparities of the v-disparity line seed the plane
+    fit (wider than the drivable band: the Hough line follows the band's
+    small-disparity edge, about 2 px off, and camera roll spreads the ground's
+    disparity across a row)."""
     missing_depth_evidence: float = 0.5
     """D_f where the depth is missing inside the drivable area: 0.5 = no
     evidence either way, so the RGB map decides (Eq. 7)."""
@@ -136,6 +147,9 @@ DEFAULT = replace(
     rgb_work_scale=2,
     rgb_blur_downsample=2,
     exact_lab=False,
+    rgb_surround="drivable",
+    rgb_normalisation="colour",
+    rgb_delta_e=40.0,
     anomaly_median=5,
     anomaly_seed=0.5,
 )

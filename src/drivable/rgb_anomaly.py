@@ -52,7 +52,11 @@ def _blur(image: np.ndarray, sigma: float, ksize: int) -> np.ndarray:
 
 
 def rgb_anomaly_original(
-    lab: np.ndarray, sigma_scale: float = 12.0, kernel_factor: float = 3.0, downsample: int = 1
+    lab: np.ndarray,
+    sigma_scale: float = 12.0,
+    kernel_factor: float = 3.0,
+    downsample: int = 1,
+    surround: np.ndarray | None = None,
 ) -> np.ndarray:
     """Algorithm 1: ``R_o = ||L - G(L)||^2`` with ``sigma = min(h, w) / sigma_scale``
     (rounded, as the reference) and a ``kernel_factor * sigma`` wide Gaussian.
@@ -61,16 +65,28 @@ def rgb_anomaly_original(
     much smaller (sigma and kernel shrunk alike) and interpolates it back: the
     blur is so wide that this changes R_o by well under 1 %, at a fraction of the
     cost.  The difference itself is always taken at full resolution.
+
+    ``surround`` (a mask) makes G(L) a normalised convolution over the masked
+    pixels only, ``G(L * m) / G(m)``: each pixel is compared with the colour of
+    the surrounding drivable area instead of everything around it (sky and
+    walls next to the far edge of the ground would otherwise stand out).
     """
     h, w = lab.shape[:2]
     sigma = max(int(mc.round_half_away(min(h, w) / sigma_scale)), 1)
-    if downsample > 1:
-        small = cv2.resize(lab, (w // downsample, h // downsample), interpolation=cv2.INTER_AREA)
-        s = sigma / downsample
-        blurred = _blur(small, s, max(int(round(kernel_factor * s)), 1))
-        blurred = cv2.resize(blurred, (w, h), interpolation=cv2.INTER_LINEAR)
+    size = (w // downsample, h // downsample) if downsample > 1 else (w, h)
+    src = cv2.resize(lab, size, interpolation=cv2.INTER_AREA) if downsample > 1 else lab
+    s = sigma / downsample
+    ksize = max(int(round(kernel_factor * s)), 1)
+    if surround is not None:
+        m = surround.astype(np.float32)
+        if downsample > 1:
+            m = cv2.resize(m, size, interpolation=cv2.INTER_AREA)
+        weight = _blur(m, s, ksize)
+        blurred = _blur(src * m[..., None], s, ksize) / np.maximum(weight, np.float32(1e-3))[..., None]
     else:
-        blurred = _blur(lab, sigma, int(round(kernel_factor * sigma)))
+        blurred = _blur(src, s, ksize)
+    if downsample > 1:
+        blurred = cv2.resize(blurred, (w, h), interpolation=cv2.INTER_LINEAR)
     diff = cv2.subtract(lab, blurred)
     return cv2.transform(cv2.multiply(diff, diff), np.ones((1, 3), np.float32))
 
@@ -82,31 +98,45 @@ def rgb_anomaly_map(
     exact_lab: bool = True,
     work_scale: int = 1,
     blur_downsample: int = 1,
+    surround: np.ndarray | None = None,
 ) -> np.ndarray:
     """Algorithm 1 on a uint8 RGB image, optionally computed ``work_scale`` times
     smaller (sigma follows the image size, as the algorithm defines it) and
-    interpolated back to the input size."""
+    interpolated back to the input size; ``surround`` as in
+    :func:`rgb_anomaly_original`."""
     h, w = rgb.shape[:2]
     if work_scale > 1:
-        rgb = cv2.resize(rgb, (w // work_scale, h // work_scale), interpolation=cv2.INTER_AREA)
-    ro = rgb_anomaly_original(lab_image(rgb, exact_lab), sigma_scale, kernel_factor, blur_downsample)
+        size = (w // work_scale, h // work_scale)
+        rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+        if surround is not None:
+            surround = cv2.resize(surround.astype(np.float32), size, interpolation=cv2.INTER_AREA)
+    ro = rgb_anomaly_original(lab_image(rgb, exact_lab), sigma_scale, kernel_factor, blur_downsample, surround)
     if work_scale > 1:
         ro = cv2.resize(ro, (w, h), interpolation=cv2.INTER_LINEAR)
     return ro
 
 
 def rgb_anomaly_final(
-    original: np.ndarray, region: np.ndarray, normalisation: Literal["global", "row", "percentile"] = "global",
+    original: np.ndarray,
+    region: np.ndarray,
+    normalisation: Literal["global", "row", "percentile", "colour"] = "global",
     percentile: float = 99.5,
+    delta_e: float = 30.0,
 ) -> np.ndarray:
     """Stage II: R_f, the original map kept inside ``region`` and normalised to [0, 1].
 
     ``"global"`` min-max normalises the whole map (the paper); ``"row"`` every row
     on its own (MATLAB ``mapminmax``, the reference demo's quirk);
     ``"percentile"`` divides by the given percentile of the values inside the
-    region and clips, so that one extreme pixel does not flatten the rest.
+    region and clips, so that one extreme pixel does not flatten the rest;
+    ``"colour"`` divides by ``delta_e ** 2`` and clips: R_f = 1 for a colour
+    difference of ``delta_e`` CIELAB units or more, whatever else the frame
+    holds (min-max normalisation makes the most contrasting pixel of every
+    frame, even one without any anomaly, equal to 1).
     """
     r = np.where(region, original, np.float32(0)).astype(np.float32)
+    if normalisation == "colour":
+        return np.clip(r * np.float32(1.0 / delta_e**2), 0.0, 1.0)
     if normalisation == "row":
         return mc.mapminmax_rows(r)
     if normalisation == "percentile":

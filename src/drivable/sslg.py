@@ -256,8 +256,11 @@ def generate_label_prepared(
         params.exact_lab,
         params.rgb_work_scale,
         params.rgb_blur_downsample,
+        result.drivable if params.rgb_surround == "drivable" else None,
     )
-    result.rgb_anomaly = rgb_anomaly_final(result.rgb_anomaly_original, result.anomaly_region, params.rgb_normalisation)
+    result.rgb_anomaly = rgb_anomaly_final(
+        result.rgb_anomaly_original, result.anomaly_region, params.rgb_normalisation, delta_e=params.rgb_delta_e
+    )
     timer.lap("rgb")
 
     result.fused = fuse_anomaly_maps(result.rgb_anomaly, result.depth_anomaly, params.alpha)
@@ -312,7 +315,7 @@ def _drivable_by_plane(result: SSLGResult, params: SSLGParams, camera: CameraMod
     """Default mode: robust ground plane, metric heights, neutral missing depth."""
     frame = result.frame
     shape = frame.disparity.shape
-    result.drivable_initial = band_mask(frame.disparity_int, result.lines.drivable, params.drivable_band_px)
+    result.drivable_initial = band_mask(frame.disparity_int, result.lines.drivable, params.plane_seed_band_px)
     plane = fit_ground_plane(frame.disparity, result.drivable_initial, params.plane_iterations)
     if plane is None:
         result.status = "no_ground_line"

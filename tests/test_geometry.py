@@ -1,0 +1,122 @@
+"""Geometric cases with known answers: a ground plane of known camera height,
+pitch and roll, and boxes of known height standing on it (exact ray casting)."""
+
+import numpy as np
+import pytest
+
+from drivable import D415, GMRPD_GEOMETRY, generate_label, params_for_mode
+from drivable.ground import GroundPlane
+from drivable.render import Box, CameraPose, render_boxes
+
+POSES = [
+    CameraPose(0.35, 4.0),
+    CameraPose(0.35, 9.5),
+    CameraPose(0.6, 8.0, 2.0),
+    CameraPose(1.0, 15.0, -1.5),
+    CameraPose(0.8, 5.0, -4.0),
+]
+
+
+def eq5_disparity(pose: CameraPose, rows: np.ndarray) -> np.ndarray:
+    """Eq. (5): disparity * m / b = V cos(theta) + f sin(theta), V the centred full-res row."""
+    sr, _ = GMRPD_GEOMETRY.scale
+    _, cy = D415.principal_point
+    V = (rows + 0.5) * sr - 0.5 + GMRPD_GEOMETRY.row_start - cy
+    t = np.deg2rad(pose.pitch_deg)
+    return D415.baseline_mm / (pose.height_m * 1000) * (V * np.cos(t) + D415.focal_px * np.sin(t))
+
+
+@pytest.mark.parametrize("pose", [p for p in POSES if p.roll_deg == 0], ids=str)
+@pytest.mark.parametrize("mode,tolerance", [("reference", 3.0), ("paper", 3.5)])
+def test_vdisparity_line_follows_eq5(pose, mode, tolerance):
+    scene = render_boxes(pose)
+    result = generate_label(scene["rgb"], scene["depth_mm"], params_for_mode(mode))
+    line = result.lines.drivable
+    assert result.ok and line is not None
+    rows = np.arange(int(line.v1), int(line.v2) + 1)
+    # Eq. (5) lies inside the +-3 px drivable band around the line (the Hough
+    # line follows the small-disparity edge of the filtered band, ~2 px off; the
+    # paper's reading takes the unextended segment of most votes, a little worse)
+    dev = line.disparity_at(rows) - eq5_disparity(pose, rows)
+    assert np.max(np.abs(dev)) < tolerance
+    slope_eq5 = (eq5_disparity(pose, rows[-1:]) - eq5_disparity(pose, rows[:1]))[0] / (rows[-1] - rows[0])
+    assert line.slope == pytest.approx(slope_eq5, rel=0.03)
+    assert line.v2 - line.v1 > 150  # it spans most of the ground rows
+
+
+@pytest.mark.parametrize("pose", [p for p in POSES if p.roll_deg == 0], ids=str)
+def test_default_ground_plane_matches_eq5(pose):
+    scene = render_boxes(pose)
+    result = generate_label(scene["rgb"], scene["depth_mm"], params_for_mode("default"))
+    rows = np.arange(200, 480)
+    plane = result.plane.disparity(GMRPD_GEOMETRY.proc_shape)
+    np.testing.assert_allclose(plane[rows, 320], eq5_disparity(pose, rows), atol=0.2)
+
+
+@pytest.mark.parametrize("pose", POSES, ids=str)
+def test_camera_height_pitch_and_roll_recovered(pose):
+    scene = render_boxes(pose)
+    result = generate_label(scene["rgb"], scene["depth_mm"], params_for_mode("default"))
+    p = result.camera_pose
+    assert p["height_m"] == pytest.approx(pose.height_m, abs=0.02)
+    assert p["pitch_deg"] == pytest.approx(pose.pitch_deg, abs=0.5)
+    assert p["roll_deg"] == pytest.approx(pose.roll_deg, abs=0.5)
+    # the ground is labelled drivable in range, nothing is an anomaly
+    assert not result.anomalies
+    near_ground = scene["hit_ground"][::3, ::3][GMRPD_GEOMETRY.row_start :]
+    assert near_ground.any()
+
+
+@pytest.mark.parametrize("pose", [p for p in POSES if p.roll_deg == 0], ids=str)
+def test_pose_from_the_vdisparity_line_alone(pose):
+    """Eq. (5) read backwards from the Hough line (the paper's model, no roll)."""
+    scene = render_boxes(pose)
+    result = generate_label(scene["rgb"], scene["depth_mm"], params_for_mode("reference"))
+    p = GroundPlane.from_line(result.lines.drivable).camera_pose(D415, GMRPD_GEOMETRY)
+    assert p["height_m"] == pytest.approx(pose.height_m, abs=0.02)
+    assert p["pitch_deg"] == pytest.approx(pose.pitch_deg, abs=1.0)
+
+
+@pytest.mark.parametrize("pose", POSES, ids=str)
+def test_boxes_get_their_height_class(pose):
+    near = 2.0 + 2.0 * (pose.height_m - 0.35)  # in view of higher cameras too
+    boxes = (Box(0.0, near, 0.3, 0.3, 0.10), Box(-0.6, near + 1.0, 0.3, 0.3, 0.25))
+    scene = render_boxes(pose, boxes)
+    result = generate_label(scene["rgb"], scene["depth_mm"], params_for_mode("default"))
+    found = sorted(result.anomalies, key=lambda a: a["height_cm"])
+    assert [a["class"] for a in found] == ["small", "large"]
+    assert found[0]["height_cm"] == pytest.approx(10.0, abs=1.0)
+    assert found[1]["height_cm"] == pytest.approx(25.0, abs=1.5)
+    assert near - 0.2 < found[0]["distance_m"] < near + 0.2  # between its front and back faces
+    # the pixels of each box are labelled anomaly (processing geometry)
+    obj = GMRPD_GEOMETRY.nearest_to_proc(scene["object_id"].astype(np.uint8))
+    for k in (1, 2):
+        assert (result.label[obj == k] == 2).mean() > 0.9
+
+
+def test_a_low_bump_is_not_an_anomaly():
+    """A 3 cm bump is below the 5 cm anomaly height: drivable, not an anomaly."""
+    pose = CameraPose(0.6, 8.0)
+    scene = render_boxes(pose, (Box(0.0, 2.0, 0.4, 0.4, 0.03, colour=(128, 128, 128)),))
+    result = generate_label(scene["rgb"], scene["depth_mm"], params_for_mode("default"))
+    obj = GMRPD_GEOMETRY.nearest_to_proc(scene["object_id"].astype(np.uint8))
+    assert (result.label[obj == 1] == 1).mean() > 0.9
+    assert not result.anomalies
+
+
+def test_camera_model_disparity_and_validity():
+    depth = np.array([[0, 1000, 10000, 10001]], np.uint16)
+    disp = D415.disparity_from_depth(depth)
+    assert disp[0, 0] == 0 and disp[0, 3] == 0
+    assert disp[0, 1] == pytest.approx(1367.6650 * 55.0871 / 1000, rel=1e-6)
+    assert disp[0, 2] > 0
+
+
+def test_label_round_trip_to_full_frame():
+    label = np.zeros(GMRPD_GEOMETRY.proc_shape, np.uint8)
+    label[100:200, 300:400] = 2
+    full = GMRPD_GEOMETRY.label_to_full(label)
+    assert full.shape == (720, 1280)
+    assert full[690:].max() == 0 and full[:, :180].max() == 0 and full[:, 1100:].max() == 0
+    back = GMRPD_GEOMETRY.nearest_to_proc(full)
+    assert (back == label).mean() > 0.999
