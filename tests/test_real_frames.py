@@ -1,0 +1,68 @@
+"""Quality floors on the five real GMRPD frames (pooled like Table I)."""
+
+import numpy as np
+import pytest
+
+from drivable import generate_label, params_for_mode
+from drivable.metrics import confusion_matrix, scores_from_confusion
+
+
+def run_mode(frames, mode, **overrides):
+    params = params_for_mode(mode, **overrides)
+    total, per_frame, agreement = 0, {}, {}
+    for name, f in frames.items():
+        result = generate_label(f["rgb"], f["depth"], params)
+        assert result.ok, result.message
+        assert result.label.shape == (480, 640) and result.label.dtype == np.uint8
+        conf = confusion_matrix(result.label, f["gt"])
+        total = total + conf
+        per_frame[name] = scores_from_confusion(conf).miou
+        agreement[name] = float((result.label == f["reference"]).mean())
+    return scores_from_confusion(total), per_frame, agreement
+
+
+@pytest.fixture(scope="module")
+def reference_run(real_frames):
+    return run_mode(real_frames, "reference")
+
+
+@pytest.fixture(scope="module")
+def default_run(real_frames):
+    return run_mode(real_frames, "default")
+
+
+def test_reference_mode_reproduces_the_published_demo(reference_run):
+    pooled, per_frame, agreement = reference_run
+    for name, share in agreement.items():
+        assert share >= 0.95, f"{name}: only {share:.3f} of pixels agree with reference-sslg"
+    assert pooled.miou == pytest.approx(0.78, abs=0.01)
+    # the data README's per-frame scores of the authors' labels
+    published = {"example01.png": 0.759, "example02.png": 0.726, "example03.png": 0.656, "example04.png": 0.799, "example05.png": 0.752}
+    for name, miou in published.items():
+        assert per_frame[name] == pytest.approx(miou, abs=0.01)
+
+
+def test_default_mode_beats_the_reference(default_run, reference_run):
+    pooled, per_frame, _ = default_run
+    assert pooled.miou >= 0.81
+    assert pooled.classes["anomaly"].iou >= 0.62
+    ref_frames = reference_run[1]
+    for name, miou in per_frame.items():
+        assert miou >= ref_frames[name], f"{name}: default {miou:.3f} < reference {ref_frames[name]:.3f}"
+
+
+def test_paper_mode_runs_with_the_paper_reading_of_the_lines(real_frames):
+    pooled, per_frame, _ = run_mode(real_frames, "paper")
+    # the paper's multi-line reading is measurably worse than the demo's single line
+    assert 0.5 < pooled.miou < 0.78
+
+
+def test_default_mode_reports_a_plausible_camera_pose(real_frames):
+    for name, f in real_frames.items():
+        result = generate_label(f["rgb"], f["depth"], params_for_mode("default"))
+        pose = result.camera_pose
+        assert 0.30 < pose["height_m"] < 0.42, name  # the wheelchair camera sits ~35 cm up
+        assert 2.0 < pose["pitch_deg"] < 12.0, name
+        assert abs(pose["roll_deg"]) < 3.0, name
+        for a in result.anomalies:
+            assert a["class"] in {"small", "large", "low", "unmeasured"}
