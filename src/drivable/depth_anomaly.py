@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from . import matlab_compat as mc
+from .ground import bounding_slices
 
 __all__ = ["fill_holes", "hole_components", "enclosed_holes", "depth_anomaly_map"]
 
@@ -74,19 +75,25 @@ def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None) -> n
         return fill_holes(drivable) & ~drivable
     wall = drivable | closure
     holes = fill_holes(wall) & ~wall
-    n, comp = cv2.connectedComponents(holes.astype(np.uint8), connectivity=8)
-    if n <= 1:
+    roi = bounding_slices(holes, margin=1)
+    if roi is None:
         return holes
+    h = holes[roi]
+    n, comp = cv2.connectedComponents(h.astype(np.uint8), connectivity=8)
     label_type = np.uint16 if n < 65536 else np.float32
     ring = cv2.dilate(comp.astype(label_type), np.ones((3, 3), np.uint8))
-    ring[holes] = 0
+    ring[h] = 0
     rr, cc = np.nonzero(ring)
     owner = ring[rr, cc].astype(np.int64)
-    on_drivable = np.bincount(owner, weights=drivable[rr, cc], minlength=n)
-    on_closure = np.bincount(owner, weights=closure[rr, cc] & ~drivable[rr, cc], minlength=n)
-    keep = on_drivable >= on_closure
-    keep[0] = False
-    return keep[comp]
+    d, c = drivable[roi][rr, cc], closure[roi][rr, cc]
+    on_drivable = np.bincount(owner, weights=d, minlength=n)
+    on_closure = np.bincount(owner, weights=c & ~d, minlength=n)
+    reject = np.flatnonzero(on_drivable[1:] < on_closure[1:]) + 1
+    if reject.size:
+        h = h & ~np.isin(comp, reject)
+        holes = holes.copy()
+        holes[roi] = h
+    return holes
 
 
 def depth_anomaly_map(holes: np.ndarray, lines_mask: np.ndarray | None = None) -> np.ndarray:

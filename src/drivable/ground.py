@@ -22,7 +22,14 @@ import numpy as np
 from .geometry import CameraModel, FrameGeometry
 from .vdisparity import VDisparityLine
 
-__all__ = ["GroundPlane", "fit_ground_plane", "height_above_ground", "describe_anomalies", "hysteresis"]
+__all__ = [
+    "GroundPlane",
+    "fit_ground_plane",
+    "height_above_ground",
+    "describe_anomalies",
+    "hysteresis",
+    "bounding_slices",
+]
 
 
 @dataclass(frozen=True)
@@ -86,7 +93,7 @@ def fit_ground_plane(
     candidates: np.ndarray,
     iterations: int = 4,
     min_inlier_px: float = 0.3,
-    stride: int = 4,
+    stride: int = 6,
 ) -> GroundPlane | None:
     """Robust least-squares fit of ``disparity = a u + b v + c`` to the candidate pixels.
 
@@ -109,14 +116,15 @@ def fit_ground_plane(
     for _ in range(max(iterations, 1)):
         if keep.sum() < 3:
             break
-        Ak = A[keep]
+        w = keep.astype(np.float64)
+        Aw = A.T * w  # weighted normal equations: a 3x3 solve, no copies of the points
         try:
-            coef = np.linalg.solve(Ak.T @ Ak, Ak.T @ d[keep])  # normal equations: 3x3
+            coef = np.linalg.solve(Aw @ A, Aw @ d)
         except np.linalg.LinAlgError:
             return None
-        res = d - A @ coef
-        sigma = 1.4826 * float(np.median(np.abs(res[keep])))
-        keep = np.abs(res) < max(3.0 * sigma, min_inlier_px)
+        res = np.abs(d - A @ coef)
+        sigma = 1.4826 * float(np.median(res[keep]))
+        keep = res < max(3.0 * sigma, min_inlier_px)
     return GroundPlane(float(coef[0]), float(coef[1]), float(coef[2]), sigma, int(keep.sum()) * stride * stride)
 
 
@@ -133,12 +141,31 @@ def height_above_ground(disparity: np.ndarray, ground_disparity: np.ndarray, cam
     return out
 
 
+def bounding_slices(mask: np.ndarray, margin: int = 1) -> tuple[slice, slice] | None:
+    """Row and column slices around the True pixels of ``mask`` (None if there are none)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
+    h, w = mask.shape
+    return (
+        slice(max(rows[0] - margin, 0), min(rows[-1] + 1 + margin, h)),
+        slice(max(cols[0] - margin, 0), min(cols[-1] + 1 + margin, w)),
+    )
+
+
 def hysteresis(weak: np.ndarray, strong: np.ndarray) -> np.ndarray:
     """The 8-connected components of ``weak`` that contain a ``strong`` pixel."""
-    n, comp = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
-    keep = np.bincount(comp[strong & weak], minlength=n) > 0
+    out = np.zeros(weak.shape, bool)
+    roi = bounding_slices(weak)
+    if roi is None:
+        return out
+    w = weak[roi]
+    n, comp = cv2.connectedComponents(w.astype(np.uint8), connectivity=8)
+    keep = np.bincount(comp[strong[roi] & w], minlength=n) > 0
     keep[0] = False
-    return keep[comp]
+    out[roi] = keep[comp]
+    return out
 
 
 def describe_anomalies(
@@ -158,8 +185,13 @@ def describe_anomalies(
     to that, and ``"low"`` for anomalies found by colour whose measured height
     is under the anomaly height; ``"unmeasured"`` when no pixel has valid depth.
     """
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(anomaly.astype(np.uint8), connectivity=8)
-    out = []
+    out: list[dict] = []
+    roi = bounding_slices(anomaly)
+    if roi is None:
+        return out
+    y0, x0 = roi[0].start, roi[1].start
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(anomaly[roi].astype(np.uint8), connectivity=8)
+    height_mm, disparity = height_mm[roi], disparity[roi]
     for k in range(1, n):
         x, y, w, h, area = (int(s) for s in stats[k])
         if area < min_pixels:
@@ -168,7 +200,7 @@ def describe_anomalies(
         hh = height_mm[y : y + h, x : x + w][sel]
         dd = disparity[y : y + h, x : x + w][sel]
         ok = np.isfinite(hh) & (dd > 0)
-        record: dict = {"pixels": area, "bbox_xywh": [x, y, w, h], "valid_depth_fraction": round(float(ok.mean()), 3)}
+        record: dict = {"pixels": area, "bbox_xywh": [x + x0, y + y0, w, h], "valid_depth_fraction": round(float(ok.mean()), 3)}
         if ok.any():
             top = float(np.percentile(hh[ok], 95))
             record["height_cm"] = round(top / 10.0, 1)

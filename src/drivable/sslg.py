@@ -137,10 +137,21 @@ def prepare_frame(
     """
     _check_inputs(rgb, depth_mm, geometry)
     depth = geometry.crop(depth_mm)
+    out_shape = geometry.proc_shape
+    if params.resize == "fast":
+        size = (geometry.proc_width, geometry.proc_height)
+        rgb_p = cv2.resize(geometry.crop(rgb), size, interpolation=cv2.INTER_LINEAR)
+        disparity = camera.disparity_from_depth(cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST))
+        invalid = disparity == 0
+        if invalid.all():
+            raise FrameError("all depth is invalid (0 or beyond the camera's range)")
+        d_int = (disparity + 0.5).astype(np.int32)
+        d_int[invalid] = -1
+        disparity[invalid] = np.nan
+        return PreparedFrame(rgb_p, disparity, d_int)
     valid = camera.valid_depth(depth)
     if not valid.any():
         raise FrameError("all depth is invalid (0 or beyond the camera's range)")
-    out_shape = geometry.proc_shape
     if params.resize == "matlab":
         rgb_p = mc.imresize_bicubic(geometry.crop(rgb), out_shape)
         with np.errstate(divide="ignore"):
@@ -158,13 +169,6 @@ def prepare_frame(
         with np.errstate(divide="ignore", invalid="ignore"):
             disparity = np.where(w > 0.5, s / w, np.nan).astype(np.float32)
         d_int = _rounded(disparity)
-    else:
-        size = (geometry.proc_width, geometry.proc_height)
-        rgb_p = cv2.resize(geometry.crop(rgb), size, interpolation=cv2.INTER_LINEAR)
-        near = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
-        disparity = camera.disparity_from_depth(near)
-        d_int = _rounded(disparity)
-        disparity[disparity == 0] = np.nan
     if not np.isfinite(disparity).any():
         raise FrameError("no valid depth left in the processing crop")
     return PreparedFrame(rgb_p, disparity, d_int)
@@ -344,7 +348,8 @@ def _drivable_by_plane(result: SSLGResult, params: SSLGParams, camera: CameraMod
     region = result.drivable | (enclosed_holes(result.drivable, beyond) & (in_range | near))
     result.anomaly_region = region
     with np.errstate(invalid="ignore"):
-        evidence = np.clip(height / params.anomaly_height_mm, 0.0, 1.0)
-    evidence = np.where(np.isnan(height), np.float32(params.missing_depth_evidence), evidence)
-    result.depth_anomaly = np.where(region, evidence, 0.0).astype(np.float32)
+        evidence = np.clip(height * np.float32(1.0 / params.anomaly_height_mm), 0.0, 1.0)
+    evidence[np.isnan(height)] = params.missing_depth_evidence
+    evidence[~region] = 0.0
+    result.depth_anomaly = evidence
     return True
