@@ -1,7 +1,9 @@
 """The ``drivable`` command.
 
+    drivable demo [--out DIR]
     drivable label DATA_DIR --out OUT_DIR [--mode default|reference|paper] [--workers N] [--vis]
     drivable evaluate PRED_DIR GT_DIR [--json FILE]
+    drivable synth --n N --out DIR [--seed S] [--workers W]
 
 Exit status: 0 when every frame was processed, 1 when any frame failed (the
 others are still written), 2 for unusable arguments or folders.
@@ -62,6 +64,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_camera_flags(p)
 
+    p = sub.add_parser("synth", help="render synthetic RGB-D frames with exact labels (GMRPD layout)")
+    p.add_argument("--n", type=int, required=True, help="number of frames")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="dataset seed; the same seed gives identical files (%(default)s)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (%(default)s)")
+    p.add_argument("--render-scale", type=int, default=2, choices=[1, 2], help="ray cast every pixel (1) or every 2x2 block (2, default, faster)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("demo", help="the built-in demo: synthesise, label, evaluate, report (no dataset needed)")
+    p.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (%(default)s)")
+    p.add_argument("--n", type=int, default=12, help="synthetic frames (%(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic frames (%(default)s)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (%(default)s)")
+    p.add_argument("--real", type=Path, default=None, help="also label and score a GMRPD folder with hand labels (default: the example frames in ../shared/data when present)")
+    p.add_argument("--no-real", action="store_true", help="do not look for the real example frames")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
     p = sub.add_parser("evaluate", help="score predicted labels against hand labels (Table I)")
     p.add_argument("pred_dir", type=Path, help="folder of predicted label PNGs (or an output folder holding label/)")
     p.add_argument("gt_dir", type=Path, help="folder of ground-truth label PNGs (or a dataset folder holding label/)")
@@ -121,9 +140,31 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 1 if ev.problems else 0
 
 
+def _cmd_synth(args: argparse.Namespace) -> int:
+    from .synth import SynthConfig, generate_dataset
+
+    if args.n < 1 or args.workers < 1:
+        print("error: --n and --workers must be at least 1", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    generate_dataset(args.out, args.n, args.seed, args.workers, SynthConfig(render_scale=args.render_scale), progress=not args.quiet)
+    dt = time.perf_counter() - t0
+    print(f"{args.n} frames in {dt:.1f} s ({args.n / dt:.1f} frames/s with {args.workers} worker(s)) in {args.out}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import default_real_dir, run_demo
+
+    real = None if args.no_real else (args.real or default_real_dir())
+    report = run_demo(args.out, n=args.n, seed=args.seed, workers=args.workers, real_dir=real, progress=not args.quiet)
+    print(f"report: {report}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    handlers = {"label": _cmd_label, "evaluate": _cmd_evaluate}
+    handlers = {"label": _cmd_label, "evaluate": _cmd_evaluate, "synth": _cmd_synth, "demo": _cmd_demo}
     return handlers[args.command](args)
 
 

@@ -165,11 +165,13 @@ def _atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
-def write_png(path: str | Path, image: np.ndarray, rgb: bool = False) -> None:
-    """Write a PNG atomically (a temporary file, then a rename); ``rgb`` images are RGB order."""
+def write_png(path: str | Path, image: np.ndarray, rgb: bool = False, params: list[int] | None = None) -> None:
+    """Write a PNG atomically (a temporary file, then a rename); ``rgb`` images are RGB order.
+
+    ``params`` are OpenCV's encoder flags (e.g. compression level)."""
     if rgb:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, buf = cv2.imencode(".png", image)
+    ok, buf = cv2.imencode(".png", image, params or [])
     if not ok:
         raise DatasetError(f"{path}: could not encode PNG")
     _atomic_write(Path(path), buf.tobytes())

@@ -1,0 +1,95 @@
+"""Measured effect of every design choice of the label generator on labelled frames.
+
+    python benchmarks/ablation_sslg.py [--data DIR]
+
+Prints a Markdown table: pooled mean IoU and per-class IoU (as Table I) of the
+three modes, of the paper's reading of several Hough lines, and of ``default``
+mode with one of its changes undone at a time.  Also the share of pixels that
+agree with the authors' own labels (``reference-sslg/``) where present.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from drivable import generate_label, params_for_mode
+from drivable.dataset import list_frames, read_depth, read_label, read_rgb
+from drivable.geometry import GMRPD_GEOMETRY
+from drivable.metrics import confusion_matrix, scores_from_confusion
+
+ROWS: list[tuple[str, str, dict]] = [
+    ("reference (authors' demo, quirks included)", "reference", {}),
+    ("reference + the paper's reading of several lines", "reference", {"line_reading": "paper"}),
+    ("paper (the text: several lines, global normalisation, kappa 0.3)", "paper", {}),
+    ("paper with the demo's single longest line", "paper", {"line_reading": "longest"}),
+    ("**default**", "default", {}),
+    ("default, no range limit (disparity_noise_px=0)", "default", {"disparity_noise_px": 0.0}),
+    ("default, missing depth counts as ground (evidence 0)", "default", {"missing_depth_evidence": 0.0}),
+    ("default, missing depth counts as anomaly (evidence 1)", "default", {"missing_depth_evidence": 1.0}),
+    ("default, no hysteresis (anomaly_seed=None)", "default", {"anomaly_seed": None}),
+    ("default, no 5x5 median on anomalies", "default", {"anomaly_median": 0}),
+    ("default, RGB map min-max normalised (paper)", "default", {"rgb_normalisation": "global"}),
+    ("default, RGB surround = whole image (Algorithm 1)", "default", {"rgb_surround": "image"}),
+    ("default, RGB map at full resolution", "default", {"rgb_work_scale": 1, "rgb_blur_downsample": 4}),
+    ("default, area-averaged resize", "default", {"resize": "area"}),
+    ("default, MATLAB Canny before the Hough transform", "default", {"edge_detector": "matlab"}),
+    ("default, the paper's reading of several lines as seed", "default", {"line_reading": "paper"}),
+    ("default, colour scale delta_e 30 instead of 40", "default", {"rgb_delta_e": 30.0}),
+    ("default, colour scale delta_e 50 instead of 40", "default", {"rgb_delta_e": 50.0}),
+]
+
+
+def default_data() -> Path:
+    env = os.environ.get("DRIVABLE_DATA")
+    root = Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data"
+    return root / "gmrpd-examples"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=default_data())
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    frames = []
+    for ref in list_frames(args.data):
+        ref_path = args.data / "reference-sslg" / ref.name
+        frames.append(
+            (
+                ref.stem,
+                read_rgb(ref.rgb),
+                read_depth(ref.depth),
+                GMRPD_GEOMETRY.nearest_to_proc(read_label(ref.label)),
+                read_label(ref_path) if ref_path.is_file() else None,
+            )
+        )
+    print(f"{len(frames)} frames of {args.data}; pooled IoU as Table I\n")
+    names = [f[0] for f in frames]
+    print("| variant | mIoU | unknown | drivable | anomaly | worst frame mIoU | agrees with reference-sslg |")
+    print("|---|---|---|---|---|---|---|")
+    for title, mode, overrides in ROWS:
+        params = params_for_mode(mode, **overrides)
+        total = np.zeros((3, 3), np.int64)
+        per_frame, agree = [], []
+        for _, rgb, depth, gt, ref in frames:
+            label = generate_label(rgb, depth, params).label
+            conf = confusion_matrix(label, gt)
+            total += conf
+            per_frame.append(scores_from_confusion(conf).miou)
+            if ref is not None:
+                agree.append(float((label == ref).mean()))
+        s = scores_from_confusion(total)
+        worst = int(np.argmin(per_frame))
+        agree_txt = f"{100 * min(agree):.1f}-{100 * max(agree):.1f} %" if agree else "-"
+        print(
+            f"| {title} | {s.miou:.3f} | {s.classes['unknown'].iou:.3f} | {s.classes['drivable'].iou:.3f} | "
+            f"{s.classes['anomaly'].iou:.3f} | {per_frame[worst]:.3f} ({names[worst]}) | {agree_txt} |"
+        )
+
+
+if __name__ == "__main__":
+    main()

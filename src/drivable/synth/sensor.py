@@ -1,0 +1,168 @@
+"""What the RealSense D415 makes of a scene: depth with its noise and holes, and
+a colour image with blur and noise.
+
+Depth (all constants measured on the five real frames, see the README):
+* disparity noise: spatially correlated, sigma about 0.25 px (the real ground
+  deviates from a plane by 0.2-0.4 px MAD at every distance, so depth error
+  grows with the square of the distance);
+* disparity quantisation: adjacent depth codes 5-7 m away are 1/22 px apart;
+* invalid bands: left (about the disparity of the row plus 10 px wide),
+  right (ragged, 40-160 px) and the bottom 27 rows;
+* stereo occlusion: background pixels the right imager cannot see, left of
+  near objects, have no depth; depth edges are smeared or dropped;
+* dropouts on dark and glossy surfaces; nothing beyond 10 m (either 0 or, as the
+  real camera also does, a value above 10000 that readers treat as invalid).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..geometry import CameraModel
+
+__all__ = ["DepthSensor", "sensor_depth", "sensor_rgb", "camera_response", "normalised_depth_u8"]
+
+
+@dataclass(frozen=True)
+class DepthSensor:
+    noise_px: float = 0.25
+    white_noise_px: float = 0.03
+    correlation_px: float = 12.0
+    quantisation_px: float = 1.0 / 22.0
+    left_band: tuple[float, float] = (10.0, 0.9)
+    """Left band width = a + b * (median disparity of the row), in full-resolution pixels."""
+    right_band: tuple[float, float] = (40.0, 0.6)
+    band_ragged_px: float = 12.0
+    bottom_rows: int = 27
+    edge_jump_px: float = 1.5
+    """A disparity step larger than this between neighbours is a depth edge."""
+    speckle_share: float = 0.015
+    far_garbage_share: tuple[float, float] = (0.0, 0.8)
+
+
+def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], corr: float) -> np.ndarray:
+    """Unit-variance Gaussian noise, correlated over about ``corr`` pixels
+    (drawn on a grid ``corr / 3`` times coarser and interpolated)."""
+    h, w = shape
+    f = max(int(corr // 3), 1)
+    small = rng.standard_normal((h // f + 3, w // f + 3), dtype=np.float32)
+    small = cv2.GaussianBlur(small, (0, 0), 1.0)
+    small /= max(float(small.std()), 1e-6)
+    big = cv2.resize(small, ((w // f + 3) * f, (h // f + 3) * f), interpolation=cv2.INTER_LINEAR)
+    return big[f : f + h, f : f + w]
+
+
+def sensor_depth(
+    depth_m: np.ndarray,
+    dropout_prone: np.ndarray,
+    camera: CameraModel,
+    rng: np.random.Generator,
+    sensor: DepthSensor = DepthSensor(),
+    pixel_scale: int = 1,
+) -> np.ndarray:
+    """uint16 millimetres as the D415 would deliver them, from exact depth in metres
+    (``inf`` where nothing is hit); ``dropout_prone`` marks dark or glossy pixels.
+
+    ``camera`` is the full-resolution camera; the maps may be ``pixel_scale``
+    times smaller than its image (noise and quantisation stay in full-resolution
+    disparity units, shifts and band widths shrink with the pixels)."""
+    h, w = depth_m.shape
+    ps = np.float32(pixel_scale)
+    fb = np.float32(camera.fb)
+    seen = np.isfinite(depth_m) & (depth_m > 0.05)
+    disp = np.zeros((h, w), np.float32)
+    np.divide(fb / np.float32(1000.0), depth_m, out=disp, where=seen)
+    coins = rng.integers(0, 256, (h, w), dtype=np.uint8)  # one random byte per pixel, used bit by bit
+
+    # stereo occlusion: pixel u lands at u - d in the right image; it is hidden
+    # when a pixel to its right lands at or left of that position
+    cols = np.arange(w, dtype=np.float32)[None, :]
+    xr = cols - disp / ps
+    suffix_min = np.minimum.accumulate(xr[:, ::-1], axis=1)[:, ::-1]
+    occluded = np.zeros((h, w), bool)
+    occluded[:, :-1] = seen[:, :-1] & (suffix_min[:, 1:] < xr[:, :-1] - 0.5)
+
+    noisy = disp + np.float32(sensor.noise_px) * _smooth_noise(rng, (h, w), sensor.correlation_px / pixel_scale)
+    noisy += np.float32(sensor.white_noise_px / 40.0) * (coins.astype(np.float32) - np.float32(127.5))
+    q = np.float32(1.0 / sensor.quantisation_px)
+    noisy = np.round(noisy * q) / q
+
+    # depth edges: fattened foreground, or no depth
+    jump = np.zeros((h, w), np.uint8)
+    jump[:, 1:] |= np.abs(disp[:, 1:] - disp[:, :-1]) > sensor.edge_jump_px
+    jump[1:, :] |= np.abs(disp[1:, :] - disp[:-1, :]) > sensor.edge_jump_px
+    edge = cv2.dilate(jump, np.ones((3, 3), np.uint8)) > 0
+    fatten = edge & ((coins & 1) == 0)
+    noisy[fatten] = cv2.dilate(noisy, np.ones((3, 3), np.uint8))[fatten]
+    invalid = ~seen | occluded | (edge & ((coins & 3) == 1))
+
+    # dropouts: dark/glossy surfaces in blobs, and sparse speckle everywhere
+    invalid |= dropout_prone & (_smooth_noise(rng, (h, w), 20.0 / pixel_scale) > -0.3)
+    invalid |= _smooth_noise(rng, (h, w), max(6.0 / pixel_scale, 3.0)) > 2.6 - 10 * sensor.speckle_share
+
+    # invalid bands at the left, right and bottom, following the row's disparity
+    sample = np.where(seen & ~invalid, noisy, np.nan)[:, :: max(16 // pixel_scale, 1)]
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        row_disp = np.nan_to_num(np.nanmedian(sample, axis=1), nan=30.0)
+    ragged = sensor.band_ragged_px * _smooth_noise(rng, (h, 8), 4.0 / pixel_scale)
+    left = (sensor.left_band[0] + sensor.left_band[1] * row_disp + ragged[:, 0]) / ps
+    right = (sensor.right_band[0] + sensor.right_band[1] * row_disp + 1.5 * ragged[:, 4]) / ps
+    invalid |= cols < left[:, None]
+    invalid |= cols >= (w - right)[:, None]
+    bottom = h - sensor.bottom_rows / ps + np.round(2 * _smooth_noise(rng, (8, w), 6.0 / pixel_scale)[0]) / ps
+    invalid |= np.arange(h)[:, None] >= bottom[None, :]
+
+    mm = np.zeros((h, w), np.float32)
+    np.divide(fb, noisy, out=mm, where=(noisy > 0) & ~invalid)
+    far = mm > camera.max_depth_mm
+    garbage_share = rng.uniform(*sensor.far_garbage_share)
+    garbage = far & (coins < int(256 * garbage_share))
+    mm[far] = 0
+    mm[garbage] = 10001 + (coins[garbage].astype(np.float32) * 200)
+    return (mm + 0.5).astype(np.uint16)
+
+
+def normalised_depth_u8(depth_mm: np.ndarray, max_depth_mm: float = 10000.0) -> np.ndarray:
+    """``depth_u8/`` as GMRPD makes it: ``round(255 * d / max(d))`` over valid depth, 0 elsewhere."""
+    valid = (depth_mm > 0) & (depth_mm <= max_depth_mm)
+    if not valid.any():
+        return np.zeros(depth_mm.shape, np.uint8)
+    top = float(depth_mm[valid].max())
+    return np.where(valid, np.round(depth_mm.astype(np.float32) * (255.0 / top)), 0).astype(np.uint8)
+
+
+def camera_response(
+    linear: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    frame_shape: tuple[int, int],
+    exposure: float,
+    white_balance: tuple[float, float, float],
+) -> np.ndarray:
+    """Exposure, white balance, vignetting and the sRGB-like gamma: linear
+    radiance (``... x 3``) of the pixels at ``rows, cols`` of a frame of
+    ``frame_shape`` -> display values in [0, 255] (float32)."""
+    h, w = frame_shape
+    vign = 1.0 - 0.18 * (((cols - w / 2) / (w / 2)) ** 2 + ((rows - h / 2) / (h / 2)) ** 2)
+    gain = np.asarray(white_balance, np.float32) * np.float32(exposure)
+    img = np.clip(linear * (vign[..., None].astype(np.float32) * gain), 0.0, 1.0)
+    if img.ndim == 2:
+        return np.power(img, np.float32(1 / 2.2)) * np.float32(255.0)
+    return cv2.pow(img, 1 / 2.2) * np.float32(255.0)
+
+
+def sensor_rgb(display: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """uint8 colour image from display values: optical blur and sensor noise
+    (roughly Gaussian, from the sum of two uniform random bytes)."""
+    h, w = display.shape[:2]
+    u8 = cv2.convertScaleAbs(display)
+    u8 = cv2.GaussianBlur(u8, (0, 0), float(rng.uniform(0.5, 1.1)))
+    sigma = float(rng.uniform(1.0, 3.0))
+    pair = rng.integers(0, 256, (2, h, w), dtype=np.uint8)
+    noise = (pair[0].astype(np.int16) + pair[1] - 255) * np.float32(sigma / 104.0)
+    return cv2.add(u8, cv2.merge([noise, noise, noise]), dtype=cv2.CV_8U)
