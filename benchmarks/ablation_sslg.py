@@ -4,14 +4,17 @@
 
 Prints a Markdown table: pooled mean IoU and per-class IoU (as Table I) of the
 three modes, of the paper's reading of several Hough lines, and of ``default``
-mode with one of its changes undone at a time.  Also the share of pixels that
-agree with the authors' own labels (``reference-sslg/``) where present.
+mode with one of its changes undone at a time, on the real frames, and the
+pooled mean and anomaly IoU on ``--synthetic N`` synthetic frames (exact
+labels), so that no choice is judged on five frames alone.  Also the share of
+pixels that agree with the authors' own labels (``reference-sslg/``).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import tempfile
 from pathlib import Path
 
 import cv2
@@ -21,6 +24,7 @@ from drivable import generate_label, params_for_mode
 from drivable.dataset import list_frames, read_depth, read_label, read_rgb
 from drivable.geometry import GMRPD_GEOMETRY
 from drivable.metrics import confusion_matrix, scores_from_confusion
+from drivable.synth import generate_dataset
 
 ROWS: list[tuple[str, str, dict]] = [
     ("reference (authors' demo, quirks included)", "reference", {}),
@@ -41,6 +45,8 @@ ROWS: list[tuple[str, str, dict]] = [
     ("default, the paper's reading of several lines as seed", "default", {"line_reading": "paper"}),
     ("default, colour scale delta_e 30 instead of 40", "default", {"rgb_delta_e": 30.0}),
     ("default, colour scale delta_e 50 instead of 40", "default", {"rgb_delta_e": 50.0}),
+    ("default, hole must touch the drivable area as much as far ground (contact 1)", "default", {"hole_contact": 1.0}),
+    ("default, the strongest Hough cell as ground, sloped or not", "default", {"ground_line": "strongest"}),
 ]
 
 
@@ -53,6 +59,7 @@ def default_data() -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=default_data())
+    ap.add_argument("--synthetic", type=int, default=60, help="synthetic frames (0: none)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     frames = []
@@ -67,12 +74,23 @@ def main() -> None:
                 read_label(ref_path) if ref_path.is_file() else None,
             )
         )
-    print(f"{len(frames)} frames of {args.data}; pooled IoU as Table I\n")
+    synth_frames = []
+    if args.synthetic > 0:
+        with tempfile.TemporaryDirectory() as tmp:
+            generate_dataset(Path(tmp), args.synthetic, seed=1, workers=2, progress=False)
+            for ref in list_frames(tmp):
+                synth_frames.append((read_rgb(ref.rgb), read_depth(ref.depth), GMRPD_GEOMETRY.nearest_to_proc(read_label(ref.label))))
+    print(f"{len(frames)} frames of {args.data} and {len(synth_frames)} synthetic frames (seed 1); pooled IoU as Table I\n")
     names = [f[0] for f in frames]
-    print("| variant | mIoU | unknown | drivable | anomaly | worst frame mIoU | agrees with reference-sslg |")
-    print("|---|---|---|---|---|---|---|")
+    print("| variant | mIoU | unknown | drivable | anomaly | worst frame mIoU | agrees with reference-sslg | synthetic mIoU | synthetic anomaly |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for title, mode, overrides in ROWS:
         params = params_for_mode(mode, **overrides)
+        syn = np.zeros((3, 3), np.int64)
+        for rgb, depth, gt in synth_frames:
+            syn += confusion_matrix(generate_label(rgb, depth, params).label, gt)
+        ss = scores_from_confusion(syn) if synth_frames else None
+        syn_txt = f"{ss.miou:.3f} | {ss.classes['anomaly'].iou:.3f}" if ss else "- | -"
         total = np.zeros((3, 3), np.int64)
         per_frame, agree = [], []
         for _, rgb, depth, gt, ref in frames:
@@ -87,7 +105,7 @@ def main() -> None:
         agree_txt = f"{100 * min(agree):.1f}-{100 * max(agree):.1f} %" if agree else "-"
         print(
             f"| {title} | {s.miou:.3f} | {s.classes['unknown'].iou:.3f} | {s.classes['drivable'].iou:.3f} | "
-            f"{s.classes['anomaly'].iou:.3f} | {per_frame[worst]:.3f} ({names[worst]}) | {agree_txt} |"
+            f"{s.classes['anomaly'].iou:.3f} | {per_frame[worst]:.3f} ({names[worst]}) | {agree_txt} | {syn_txt} |"
         )
 
 

@@ -62,14 +62,15 @@ def hole_components(
     return fill_holes(keep[comp] & (non > 0))
 
 
-def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None) -> np.ndarray:
+def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None, min_contact: float = 1.0) -> np.ndarray:
     """Holes of the drivable area, optionally closed on the far side by ``closure``.
 
     A hole is a 4-connected region that neither the drivable area nor the
     closure covers and that does not reach the image border through them.
     With a closure, a hole is kept only when it touches the drivable area at
-    least as much as the closure (it stands on the drivable area rather than
-    in the far background).  Returns the mask of kept holes.
+    least ``min_contact`` times as much as the closure (it stands on the
+    drivable area rather than in the far background).  Returns the mask of
+    kept holes.
     """
     if closure is None or not closure.any():
         return fill_holes(drivable) & ~drivable
@@ -88,7 +89,7 @@ def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None) -> n
     d, c = drivable[roi][rr, cc], closure[roi][rr, cc]
     on_drivable = np.bincount(owner, weights=d, minlength=n)
     on_closure = np.bincount(owner, weights=c & ~d, minlength=n)
-    reject = np.flatnonzero(on_drivable[1:] < on_closure[1:]) + 1
+    reject = np.flatnonzero(on_drivable[1:] < min_contact * on_closure[1:]) + 1
     if reject.size:
         h = h & ~np.isin(comp, reject)
         holes = holes.copy()

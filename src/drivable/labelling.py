@@ -11,17 +11,16 @@ Outputs under ``out_dir``:
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 from tqdm import tqdm
 
 from .dataset import DatasetError, FrameRef, list_frames, read_depth, read_rgb, write_json, write_png
 from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry
+from .parallel import imap_in_workers
 from .params import SSLGParams, params_for_mode
 from .sslg import FrameError, generate_label
 
@@ -84,10 +83,6 @@ def label_frame(ref: FrameRef, job: LabelJob) -> FrameOutcome:
         return FrameOutcome(ref.name, "failed", str(exc), time.perf_counter() - t0)
 
 
-def _init_worker() -> None:
-    cv2.setNumThreads(1)
-
-
 def _run(args: tuple[FrameRef, LabelJob]) -> FrameOutcome:
     return label_frame(*args)
 
@@ -98,17 +93,9 @@ def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress
     bar = tqdm(total=len(tasks), desc=f"labelling ({job.mode})", unit="frame", disable=not progress)
     outcomes: list[FrameOutcome] = []
     try:
-        if workers <= 1:
-            _init_worker()
-            for t in tasks:
-                outcomes.append(_run(t))
-                bar.update()
-        else:
-            ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-            with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker) as pool:
-                for outcome in pool.imap(_run, tasks, chunksize=1):
-                    outcomes.append(outcome)
-                    bar.update()
+        for outcome in imap_in_workers(_run, tasks, workers):
+            outcomes.append(outcome)
+            bar.update()
     finally:
         bar.close()
     return outcomes

@@ -50,6 +50,10 @@ class SSLGParams:
     """A ground line's disparity must grow downwards by more than this per row
     (Eq. 5: ``b cos(theta) / m`` per row); flatter lines (walls, Eq. 6) are
     no ground."""
+    ground_line: Literal["strongest", "sloped"] = "strongest"
+    """``strongest``: the strongest Hough cell is the ground (the demo); ``sloped``:
+    the strongest cell whose segment rises like a ground line (Eq. 5), so that a
+    wall's vertical line (Eq. 6) is never taken for the ground."""
     hough_fill_gap: float = 20.0
     hough_min_length: float = 40.0
     max_lines: int = 10
@@ -66,6 +70,9 @@ class SSLGParams:
     hole_measure: Literal["boundary", "area"] = "boundary"
     hole_min: float = 25.0
     hole_max: float = 500.0
+    hole_contact: float = 1.0
+    """Default mode: a hole closed partly by far ground must touch the drivable
+    area at least this many times as much as it touches that far ground."""
 
     # --- I-II: RGB anomaly map (Algorithm 1)
     rgb_sigma_scale: float = 12.0
@@ -143,6 +150,7 @@ DEFAULT = replace(
     ground_model="plane",
     resize="fast",
     line_reading="longest",
+    ground_line="sloped",
     edge_detector="opencv",
     rgb_work_scale=2,
     rgb_blur_downsample=2,
@@ -152,6 +160,7 @@ DEFAULT = replace(
     rgb_delta_e=40.0,
     anomaly_median=5,
     anomaly_seed=0.5,
+    hole_contact=0.25,
 )
 
 MODES: dict[str, SSLGParams] = {"default": DEFAULT, "reference": REFERENCE, "paper": PAPER}

@@ -201,7 +201,13 @@ def _read_lines(d_int: np.ndarray, params: SSLGParams, camera: CameraModel, geom
             params.edge_detector,
         )
     else:
-        line, _ = dominant_line_reference(vmask, params.hough_fill_gap, params.hough_min_length, params.edge_detector)
+        line, _ = dominant_line_reference(
+            vmask,
+            params.hough_fill_gap,
+            params.hough_min_length,
+            params.edge_detector,
+            params.min_ground_slope if params.ground_line == "sloped" else None,
+        )
         reading = LineReading(line, all_lines=(line,) if line else ())
     return vdis, spread, vmask, reading
 
@@ -340,12 +346,16 @@ def _drivable_by_plane(result: SSLGResult, params: SSLGParams, camera: CameraMod
         near = frame.disparity >= d_min
     result.drivable = mc.medfilt2_binary(ground, params.drivable_median) if params.drivable_median > 1 else ground
     # Holes of the drivable area (stage VI).  Far or unmeasured pixels where the
-    # ground lies beyond the trusted range close the area's far side, so that an
-    # object standing in range but rising above the range limit in the image is
-    # still enclosed, as long as it touches the drivable area more than that
-    # closure; only pixels in range (by the ground or their own depth) count.
-    beyond = (ground_disp > 0) & ~in_range & ~near
-    region = result.drivable | (enclosed_holes(result.drivable, beyond) & (in_range | near))
+    # ground lies beyond the trusted range, and points below the ground (lower
+    # ground seen beyond an edge), close the area, so that an object standing in
+    # range but rising above the range limit in the image is still enclosed,
+    # as long as it touches the drivable area enough; only pixels in range (by
+    # the ground or their own depth) count.
+    with np.errstate(invalid="ignore"):
+        below = height < -params.anomaly_height_mm  # lower ground seen beyond an edge
+    beyond = ((ground_disp > 0) & ~in_range & ~near) | (below & ~result.drivable)
+    holes = enclosed_holes(result.drivable, beyond, params.hole_contact)
+    region = result.drivable | (holes & (in_range | near))
     result.anomaly_region = region
     with np.errstate(invalid="ignore"):
         evidence = np.clip(height * np.float32(1.0 / params.anomaly_height_mm), 0.0, 1.0)

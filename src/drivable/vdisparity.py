@@ -217,22 +217,40 @@ def _edges_for_hough(mask: np.ndarray, detector: str = "matlab") -> np.ndarray:
 
 
 def dominant_line_reference(
-    mask: np.ndarray, fill_gap: float = 20.0, min_length: float = 40.0, detector: str = "matlab"
+    mask: np.ndarray,
+    fill_gap: float = 20.0,
+    min_length: float = 40.0,
+    detector: str = "matlab",
+    min_slope: float | None = None,
+    max_peaks: int = 10,
 ) -> tuple[VDisparityLine | None, np.ndarray]:
     """The authors' demo: Canny edges, the single strongest Hough cell, its longest
     segment, extended along the edges.  Returns ``(line or None, edge map)``.
+
+    With ``min_slope`` the strongest of up to ``max_peaks`` Hough cells whose
+    segment rises by more than ``min_slope`` disparities per row is taken
+    instead: a wall filling much of the view gives a strong vertical line
+    (Eq. 6) that must not be mistaken for the ground (Eq. 5).
     """
     bw = _edges_for_hough(mask, detector)
     if not bw.any():
         return None, bw
     H, theta, rho = mc.hough(bw)
-    peak = mc.houghpeak(H)
-    if peak is None:
+    peaks = [mc.houghpeak(H)] if min_slope is None else _houghpeaks(H, max_peaks)
+    best = None
+    for peak in peaks:
+        if peak is None:
+            break
+        segs = mc.houghlines(bw, theta, rho, peak, fill_gap, min_length)
+        if min_slope is not None:
+            segs = [s for s in segs if s.y2 != s.y1 and (s.x2 - s.x1) / (s.y2 - s.y1) > min_slope]
+        if segs:
+            best = max(segs, key=lambda s: s.length_sq)  # first of equals, as MATLAB's max
+            break
+    if best is None:
         return None, bw
-    segs = mc.houghlines(bw, theta, rho, peak, fill_gap, min_length)
-    if not segs:
-        return None, bw
-    best = max(segs, key=lambda s: s.length_sq)  # first of equals, as MATLAB's max
+    if min_slope is not None and best.y2 < best.y1:  # the demo keeps MATLAB's order
+        best = mc.HoughSegment(best.x2, best.y2, best.x1, best.y1, best.theta_deg, best.rho, best.votes)
     p1 = [int(best.x1) + 1, int(best.y1) + 1]
     p2 = [int(best.x2) + 1, int(best.y2) + 1]
     p1, p2 = _extend_line(bw, p1, p2)

@@ -11,7 +11,6 @@ lower bumps are drivable, everything else is unknown.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from tqdm import tqdm
 
 from ..dataset import write_json, write_png
 from ..geometry import D415, CameraModel
+from ..parallel import imap_in_workers
 from ..render import camera_rotation
 from .raycast import from_local_normal, hit_box, hit_ellipsoid, hit_frustum, to_local
 from .scene import Scene, SceneObject, SceneRanges, sample_scene
@@ -243,9 +243,9 @@ def _cast(scene: Scene, d: np.ndarray, R: np.ndarray, camera: CameraModel) -> _B
             buf.surface[beyond] = ROAD
         else:
             facing = np.float32(sign) * dx > 1e-6
-            with np.errstate(divide="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore"):
                 tw = np.where(facing, np.float32(sign * side.distance) / dx, np.float32(np.inf))
-            up = np.float32(h) - tw * dy
+                up = np.float32(h) - tw * dy
             if side.kind == "wall":
                 tw = np.where((up >= 0) & (up <= side.height), tw, np.float32(np.inf))
                 buf.offer(tw, WALL)
@@ -379,6 +379,12 @@ def _background_display(scene: Scene, buf: _Buffers, d: np.ndarray, R: np.ndarra
         oc = occlusion[roi]
         oc[g] = np.minimum(oc[g], 1.0 - 0.45 * np.clip(1.6 - dist, 0, 1) * min(1.0, o.height_m / 0.1))
 
+    if light.sun > 0 and scene.extras.get("no_patches") is None:
+        # shadows of things out of view (trees, buildings): soft patches on the ground
+        patches = sample_noise(px[::2, ::2], pz[::2, ::2], 12.0, 47 + scene.seed % 97)
+        patches = cv2.resize(patches, (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
+        cover = np.clip((patches - (0.3 - 0.6 * ((scene.seed * 7919) % 100) / 100)) * 4.0, 0.0, 1.0)
+        shadow = np.where(groundish, shadow * (1 - cover), shadow)
     radiance = albedo * (np.float32(light.ambient) * occlusion + np.float32(light.sun) * ndotl * shadow)[..., None]
     sky = surf == SKY
     if sky.any():
@@ -429,7 +435,7 @@ def _dropout_prone(scene: Scene, buf: _Buffers, d: np.ndarray) -> np.ndarray:
     if scene.ground_kind == "indoor":  # reflections, on a 4x coarser grid
         t4 = np.where(np.isfinite(buf.t[::4, ::4]), buf.t[::4, ::4], 0)
         d4 = d[::4, ::4]
-        refl = sample_noise(t4 * d4[..., 0], t4 * d4[..., 2], 3.0, 17) > 0.55
+        refl = sample_noise(t4 * d4[..., 0], t4 * d4[..., 2], 3.0, 17) > 0.75
         refl = cv2.resize(refl.astype(np.uint8), (buf.t.shape[1], buf.t.shape[0]), interpolation=cv2.INTER_NEAREST) > 0
         out |= refl & (buf.surface == GROUND)
     if scene.far.kind == "vegetation":
@@ -456,10 +462,6 @@ def _write_frame(args: tuple[int, int, Path, SynthConfig]) -> str:
     return name
 
 
-def _init_worker() -> None:
-    cv2.setNumThreads(1)
-
-
 def generate_dataset(
     out_dir: str | Path,
     n: int,
@@ -480,17 +482,9 @@ def generate_dataset(
     names: list[str] = []
     bar = tqdm(total=n, desc="synthesising", unit="frame", disable=not progress)
     try:
-        if workers <= 1:
-            _init_worker()
-            for t in tasks:
-                names.append(_write_frame(t))
-                bar.update()
-        else:
-            ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-            with ctx.Pool(min(workers, n), initializer=_init_worker) as pool:
-                for name in pool.imap(_write_frame, tasks, chunksize=1):
-                    names.append(name)
-                    bar.update()
+        for name in imap_in_workers(_write_frame, tasks, workers):
+            names.append(name)
+            bar.update()
     finally:
         bar.close()
     n_train = int(round(splits[0] * n))

@@ -155,7 +155,12 @@ class SceneRanges:
     slope_deg: tuple[float, float] = (-3.0, 3.0)
     label_range_m: float = 6.25
     """GMRPD's hand labels end the drivable area 6.0-6.5 m away in all five frames."""
-    n_anomalies: tuple[int, int] = (1, 4)
+    n_anomalies: tuple[int, int] = (1, 3)
+    object_distance_m: tuple[float, float] = (1.4, 4.0)
+    """GMRPD's example anomalies stand 1.5-2.6 m from the camera, wholly in view."""
+    max_object_pixels: float = 8000.0
+    """... and cover 700-11000 pixels of the 640x480 processing image; larger
+    (nearer or bigger) objects are drawn again."""
     p_bump: float = 0.5
     p_similar_colour: float = 0.25
 
@@ -182,7 +187,10 @@ ANOMALY_COLOURS = {
     "bump": [(0.30, 0.30, 0.30), (0.85, 0.75, 0.10)],
 }
 
-LARGE_KINDS = ("cone", "box", "bag", "bottle", "pole", "bin", "step")
+LARGE_KINDS = ("cone", "cone", "cone", "box", "box", "box", "bag", "bag", "bottle", "bottle", "step", "pole", "bin")
+"""Weighted: poles and bins (taller than the camera, so they rise into the
+background) are as rare as in GMRPD, whose large anomalies are mostly cones,
+boxes, bags and bottles."""
 SMALL_KINDS = ("bricks", "stone", "sign", "bottle_small", "box_small")
 
 
@@ -203,7 +211,7 @@ def make_object(kind: str, rng: np.random.Generator, x: float, z: float, colour:
     yaw = float(rng.uniform(0, np.pi))
     dark = glossy = False
     if kind == "cone":
-        h = _u(rng, (0.22, 0.55))
+        h = _u(rng, (0.18, 0.45))
         r = h * _u(rng, (0.25, 0.33))
         base = r * 1.35
         parts = (
@@ -213,18 +221,18 @@ def make_object(kind: str, rng: np.random.Generator, x: float, z: float, colour:
         )
         size = (2 * base, 2 * base)
     elif kind in ("box", "box_small"):
-        h = _u(rng, (0.16, 0.45)) if kind == "box" else _u(rng, (0.06, 0.14))
-        w, l = _u(rng, (0.15, 0.5)), _u(rng, (0.15, 0.5))
+        h = _u(rng, (0.16, 0.40)) if kind == "box" else _u(rng, (0.06, 0.14))
+        w, l = _u(rng, (0.12, 0.4)), _u(rng, (0.12, 0.4))
         parts = (Part("box", (w / 2, h, l / 2)),)
         size = (w, l)
     elif kind == "bag":
-        h = _u(rng, (0.18, 0.40))
-        a, b = _u(rng, (0.15, 0.35)), _u(rng, (0.15, 0.30))
+        h = _u(rng, (0.16, 0.35))
+        a, b = _u(rng, (0.12, 0.28)), _u(rng, (0.12, 0.25))
         parts = (Part("ellipsoid", (a, h / 1.8, b), lift=h - h / 1.8),)
         size = (2 * a, 2 * b)
         dark = colour[0] + colour[1] + colour[2] < 0.5
     elif kind in ("bottle", "bottle_small"):
-        h = _u(rng, (0.18, 0.32)) if kind == "bottle" else _u(rng, (0.08, 0.14))
+        h = _u(rng, (0.16, 0.30)) if kind == "bottle" else _u(rng, (0.08, 0.14))
         r = _u(rng, (0.03, 0.045))
         parts = (Part("frustum", (r, h * 0.72, r)), Part("frustum", (r, h * 0.28, r * 0.35), lift=h * 0.72))
         size = (2 * r, 2 * r)
@@ -241,7 +249,7 @@ def make_object(kind: str, rng: np.random.Generator, x: float, z: float, colour:
         size = (2 * r, 2 * r)
     elif kind == "step":
         h = _u(rng, (0.15, 0.22))
-        w, l = _u(rng, (0.8, 2.0)), _u(rng, (0.3, 0.8))
+        w, l = _u(rng, (0.5, 1.2)), _u(rng, (0.3, 0.6))
         parts = (Part("box", (w / 2, h, l / 2)),)
         size = (w, l)
         yaw = float(rng.uniform(-0.2, 0.2))
@@ -263,7 +271,7 @@ def make_object(kind: str, rng: np.random.Generator, x: float, z: float, colour:
         size = (2 * a, 2 * b)
     elif kind == "sign":  # a fallen sign board lying flat
         h = _u(rng, (0.05, 0.09))
-        w, l = _u(rng, (0.35, 0.6)), _u(rng, (0.25, 0.45))
+        w, l = _u(rng, (0.3, 0.5)), _u(rng, (0.2, 0.4))
         parts = (Part("box", (w / 2, h, l / 2)),)
         size = (w, l)
     elif kind == "bump":
@@ -306,14 +314,15 @@ def sample_scene(seed: int, ranges: SceneRanges = SceneRanges()) -> Scene:
         "brick": _u(rng, (0.18, 0.26)),
         "slab": _u(rng, (1.0, 2.5)),
         "joint": _u(rng, (0.008, 0.02)),
-        "jitter": _u(rng, (0.05, 0.25)),
+        "jitter": _u(rng, (0.10, 0.40)),
         "joint_colour": tuple(c * _u(rng, (0.55, 0.85)) for c in colour),
         "alt_share": 0.3 if (kind == "tiles" and rng.random() < 0.4) else 0.0,
         "alt_colour": _jitter(rng, (0.62, 0.50, 0.40), 0.1),
     }
     left, right = _sample_side(rng, -1), _sample_side(rng, 1)
     far_kind = _pick(rng, ["open", "building", "building", "vegetation", "vegetation", "wall"])
-    far_dist = _u(rng, (6.5, 16.0)) if far_kind != "wall" else _u(rng, (5.5, 9.0))
+    far_dist = {"building": (9.0, 30.0), "vegetation": (6.5, 15.0), "wall": (8.0, 14.0), "open": (99.0, 99.0)}[far_kind]
+    far_dist = _u(rng, far_dist)
     far_colour = {
         "open": (0.5, 0.5, 0.5),
         "building": _jitter(rng, _pick(rng, [(0.75, 0.74, 0.70), (0.55, 0.50, 0.45), (0.85, 0.85, 0.88)])),
@@ -323,7 +332,7 @@ def sample_scene(seed: int, ranges: SceneRanges = SceneRanges()) -> Scene:
     far = Far(
         far_kind,
         far_dist,
-        _u(rng, (2.0, 15.0)) if far_kind == "building" else _u(rng, (1.5, 5.0)),
+        _u(rng, (3.0, 15.0)) if far_kind == "building" else _u(rng, (1.2, 4.0)),
         far_colour,
         railing=_u(rng, (4.5, min(far_dist - 0.5, 8.0))) if rng.random() < 0.35 else None,
         railing_colour=_pick(rng, [(0.75, 0.1, 0.1), (0.6, 0.6, 0.6), (0.2, 0.2, 0.2)]),
@@ -332,8 +341,8 @@ def sample_scene(seed: int, ranges: SceneRanges = SceneRanges()) -> Scene:
     # objects on the walkway, not overlapping, inside the sides and the label range
     x_lo = -min(left.distance, 2.0) + 0.35
     x_hi = min(right.distance, 2.0) - 0.35
-    z_lo = 1.2 + 2.0 * (pose.height_m - 0.35) + 0.15 * pose.pitch_deg / 10
-    z_hi = min(ranges.label_range_m - 0.7, far.distance - 1.0, (far.railing or 99) - 0.8)
+    z_lo = max(ranges.object_distance_m[0], 1.2 + 2.0 * (pose.height_m - 0.35) + 0.15 * pose.pitch_deg / 10)
+    z_hi = min(ranges.object_distance_m[1], ranges.label_range_m - 0.7, far.distance - 1.0, (far.railing or 99) - 0.8)
     placed: list[SceneObject] = []
     n_anom = int(rng.integers(ranges.n_anomalies[0], ranges.n_anomalies[1] + 1))
     kinds = [
@@ -341,10 +350,18 @@ def sample_scene(seed: int, ranges: SceneRanges = SceneRanges()) -> Scene:
     ]
     if rng.random() < ranges.p_bump:
         kinds.append("bump")
+    # lateral limit: the object's footprint inside the processing crop's view
+    # (columns 180-1099 of 1280 span +-0.34 rad; keep 0.05 rad of margin)
+    half_fov = 0.29
     for k in kinds:
-        for _attempt in range(20):
-            x, z = float(rng.uniform(x_lo, x_hi)), float(rng.uniform(z_lo, max(z_lo + 0.5, z_hi)))
-            if all(np.hypot(x - o.x, z - o.z) > 0.45 + 0.5 * max(o.size_m) for o in placed):
+        for _attempt in range(30):
+            z = float(rng.uniform(z_lo, max(z_lo + 0.5, z_hi)))
+            reach = min(x_hi, z * np.tan(half_fov) - 0.3)
+            x = float(rng.uniform(max(x_lo, -reach), max(reach, max(x_lo, -reach) + 1e-3)))
+            # apart on the ground, and not hiding one another (lateral bearing apart)
+            if all(
+                np.hypot(x - o.x, z - o.z) > 0.45 + 0.5 * max(o.size_m) and abs(x / z - o.x / o.z) > 0.12 for o in placed
+            ):
                 break
         else:
             continue
@@ -352,17 +369,23 @@ def sample_scene(seed: int, ranges: SceneRanges = SceneRanges()) -> Scene:
         c = colour if rng.random() < ranges.p_similar_colour else _pick(rng, palette)
         if k == "bump" and rng.random() < 0.6:
             c = colour
-        placed.append(make_object(k, rng, x, z, _jitter(rng, c, 0.08)))
+        for _attempt in range(10):
+            obj = make_object(k, rng, x, z, _jitter(rng, c, 0.08))
+            f_proc = 951.4  # focal length in processing pixels (1367.7 / 1.4375)
+            area = (f_proc * obj.height_m / z) * (f_proc * max(obj.size_m) / z)
+            if area <= ranges.max_object_pixels or k == "bump":
+                placed.append(obj)
+                break
 
     light = Light(
         azimuth_deg=_u(rng, (-180, 180)),
         elevation_deg=_u(rng, (20, 70)),
-        sun=_u(rng, (0.0, 1.1)) if rng.random() < 0.8 else 0.0,
-        ambient=_u(rng, (0.35, 0.7)),
+        sun=_u(rng, (0.15, 0.6)) if rng.random() < 0.8 else 0.0,
+        ambient=_u(rng, (0.18, 0.35)),
         sky_top=_jitter(rng, _pick(rng, [(0.45, 0.62, 0.90), (0.80, 0.82, 0.86), (0.60, 0.70, 0.85)]), 0.05),
         sky_horizon=_jitter(rng, (0.88, 0.90, 0.92), 0.03),
-        exposure=_u(rng, (0.8, 1.25)),
-        white_balance=tuple(float(v) for v in rng.normal(1.0, 0.04, 3)),
+        exposure=_u(rng, (0.8, 1.2)),
+        white_balance=tuple(float(v) for v in rng.normal(1.0, 0.02, 3)),
     )
     return Scene(
         seed=seed,

@@ -6,8 +6,8 @@ Depth (all constants measured on the five real frames, see the README):
   deviates from a plane by 0.2-0.4 px MAD at every distance, so depth error
   grows with the square of the distance);
 * disparity quantisation: adjacent depth codes 5-7 m away are 1/22 px apart;
-* invalid bands: left (about the disparity of the row plus 10 px wide),
-  right (ragged, 40-160 px) and the bottom 27 rows;
+* invalid bands: left (about the disparity of the row plus 25 px wide),
+  right (ragged, 70-180 px) and the bottom 24 rows;
 * stereo occlusion: background pixels the right imager cannot see, left of
   near objects, have no depth; depth edges are smeared or dropped;
 * dropouts on dark and glossy surfaces; nothing beyond 10 m (either 0 or, as the
@@ -33,14 +33,14 @@ class DepthSensor:
     white_noise_px: float = 0.03
     correlation_px: float = 12.0
     quantisation_px: float = 1.0 / 22.0
-    left_band: tuple[float, float] = (10.0, 0.9)
+    left_band: tuple[float, float] = (25.0, 0.9)
     """Left band width = a + b * (median disparity of the row), in full-resolution pixels."""
-    right_band: tuple[float, float] = (40.0, 0.6)
+    right_band: tuple[float, float] = (70.0, 0.6)
     band_ragged_px: float = 12.0
-    bottom_rows: int = 27
+    bottom_rows: int = 24
     edge_jump_px: float = 1.5
     """A disparity step larger than this between neighbours is a depth edge."""
-    speckle_share: float = 0.015
+    speckle_share: float = 0.003
     far_garbage_share: tuple[float, float] = (0.0, 0.8)
 
 
@@ -102,7 +102,7 @@ def sensor_depth(
 
     # dropouts: dark/glossy surfaces in blobs, and sparse speckle everywhere
     invalid |= dropout_prone & (_smooth_noise(rng, (h, w), 20.0 / pixel_scale) > -0.3)
-    invalid |= _smooth_noise(rng, (h, w), max(6.0 / pixel_scale, 3.0)) > 2.6 - 10 * sensor.speckle_share
+    invalid |= _smooth_noise(rng, (h, w), 12.0 / pixel_scale) > 2.75 - 10 * sensor.speckle_share
 
     # invalid bands at the left, right and bottom, following the row's disparity
     sample = np.where(seen & ~invalid, noisy, np.nan)[:, :: max(16 // pixel_scale, 1)]

@@ -80,7 +80,7 @@ def ground_albedo(kind: str, x: np.ndarray, z: np.ndarray, base: np.ndarray, p: 
         jitter = (hash01(i, j, 1) - 0.5) * p["jitter"]
         alt = (hash01(i, j, 2) < p.get("alt_share", 0.0))[..., None]
         col = np.where(alt, np.asarray(p.get("alt_colour", base), np.float32), base)
-        col = col * (1 + jitter[..., None] + 0.06 * fine[..., None] + 0.05 * coarse[..., None])
+        col = col * (1 + jitter[..., None] + 0.15 * fine[..., None] + 0.15 * coarse[..., None])
         joint = np.maximum(_lines(x, s, p["joint"]), _lines(z, s, p["joint"]))[..., None]
         col = col * (1 - joint) + joint * np.asarray(p["joint_colour"], np.float32)
     elif kind == "bricks":
@@ -89,22 +89,22 @@ def ground_albedo(kind: str, x: np.ndarray, z: np.ndarray, base: np.ndarray, p: 
         xs = x + (np.mod(row, 2) * 0.5 * bw)
         col_i = np.floor(xs / bw)
         jitter = (hash01(col_i, row, 3) - 0.5) * p["jitter"]
-        col = base * (1 + jitter[..., None] + 0.08 * fine[..., None] + 0.05 * coarse[..., None])
+        col = base * (1 + jitter[..., None] + 0.2 * fine[..., None] + 0.15 * coarse[..., None])
         joint = np.maximum(_lines(xs, bw, p["joint"]), _lines(z, bh, p["joint"]))[..., None]
         col = col * (1 - joint) + joint * np.asarray(p["joint_colour"], np.float32)
     elif kind == "concrete":
         streak = sample_noise(x * 0.15, z * 4.0, 1.0, p.get("salt", 0) + 2)
-        col = base * (1 + 0.10 * fine[..., None] + 0.12 * coarse[..., None] + 0.05 * streak[..., None])
+        col = base * (1 + 0.2 * fine[..., None] + 0.25 * coarse[..., None] + 0.12 * streak[..., None])
         joint = _lines(z, p["slab"], p["joint"])[..., None] * 0.6
         col = col * (1 - joint * 0.5)
     elif kind == "asphalt":
         speck = sample_noise(x * 4.0, z * 4.0, 0.5, p.get("salt", 0) + 3)
-        col = base * (1 + 0.18 * speck[..., None] + 0.08 * coarse[..., None])
+        col = base * (1 + 0.35 * speck[..., None] + 0.2 * coarse[..., None])
     else:  # indoor floor: large light tiles, faint
         s = p["tile"]
         i, j = np.floor(x / s), np.floor(z / s)
         jitter = (hash01(i, j, 4) - 0.5) * p["jitter"]
-        col = base * (1 + jitter[..., None] + 0.03 * fine[..., None] + 0.03 * coarse[..., None])
+        col = base * (1 + 0.5 * jitter[..., None] + 0.06 * fine[..., None] + 0.1 * coarse[..., None])
         joint = np.maximum(_lines(x, s, p["joint"]), _lines(z, s, p["joint"]))[..., None]
         col = col * (1 - 0.3 * joint)
     return np.clip(col, 0.0, 1.0).astype(np.float32)

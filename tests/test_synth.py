@@ -1,0 +1,95 @@
+"""The synthetic scene generator: determinism, exact labels, the GMRPD layout, the demo."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drivable.dataset import list_frames, read_depth, read_label, read_rgb
+from drivable.synth import SynthConfig, generate_dataset, render_frame, sample_scene
+from drivable.synth.scene import Side, Far, make_object
+
+
+def test_same_seed_same_files(tmp_path):
+    a = generate_dataset(tmp_path / "a", 3, seed=5, workers=1, progress=False)
+    b = generate_dataset(tmp_path / "b", 3, seed=5, workers=2, progress=False)
+    assert a == b
+    for sub in ("rgb", "depth_u16", "depth_u8", "label", "scene"):
+        for name in sorted((tmp_path / "a" / sub).iterdir()):
+            assert name.read_bytes() == (tmp_path / "b" / sub / name.name).read_bytes(), f"{sub}/{name.name} differs"
+    c = generate_dataset(tmp_path / "c", 1, seed=6, workers=1, progress=False)
+    assert (tmp_path / "c" / "rgb" / c[0]).read_bytes() != (tmp_path / "a" / "rgb" / a[0]).read_bytes()
+
+
+def _plain_scene(objects):
+    base = sample_scene(3)
+    return replace(
+        base,
+        objects=tuple(objects),
+        left=Side("open", 99.0),
+        right=Side("open", 99.0),
+        far=Far("open", 99.0, 0.0, (0.5, 0.5, 0.5)),
+        slope_deg=0.0,
+    )
+
+
+def test_the_5cm_rule_on_constructed_objects():
+    rng = np.random.default_rng(0)
+    low = make_object("box_small", rng, -0.4, 2.5, (0.6, 0.2, 0.2))
+    high = make_object("box_small", rng, 0.4, 2.5, (0.2, 0.2, 0.6))
+    low = replace(low, height_m=0.04, category="low", parts=(replace(low.parts[0], dims=(0.15, 0.04, 0.15)),))
+    high = replace(high, height_m=0.06, category="small", parts=(replace(high.parts[0], dims=(0.15, 0.06, 0.15)),))
+    frame = render_frame(_plain_scene([low, high]), SynthConfig(render_scale=1))
+    obj, label = frame["object_id"], frame["label"]
+    assert (obj == 1).sum() > 200 and (obj == 2).sum() > 200
+    assert np.all(label[obj == 1] == 1)  # 4 cm: drivable
+    assert np.all(label[obj == 2] == 2)  # 6 cm: anomaly
+    rec = {o["id"]: o for o in frame["record"]["objects"]}
+    assert rec[1]["anomaly"] is False and rec[2]["anomaly"] is True
+
+
+def test_depth_is_like_the_d415():
+    frame = render_frame(_plain_scene([]))
+    depth, truth = frame["depth_mm"], frame["true_depth_m"]
+    assert depth.dtype == np.uint16 and depth.shape == (720, 1280)
+    valid = (depth > 0) & (depth <= 10000)
+    assert valid[:, :20].mean() < 0.05 and valid[700:].mean() < 0.05  # invalid left and bottom bands
+    assert valid[:, 1260:].mean() < 0.05  # and right band
+    both = valid & np.isfinite(truth) & (truth < 6)
+    rel = np.abs(depth[both] / 1000.0 - truth[both]) / truth[both]
+    assert np.median(rel) < 0.02  # accurate on the whole
+    near, far = both & (truth < 2), both & (truth > 4)
+    err_near = np.median(np.abs(depth[near] / 1000.0 - truth[near]))
+    err_far = np.median(np.abs(depth[far] / 1000.0 - truth[far]))
+    assert err_far > 3 * err_near  # error grows with distance (squared in theory)
+    assert (depth[np.isinf(truth)] <= 10000).sum() == (depth[np.isinf(truth)] == 0).sum()  # sky: 0 or > 10 m
+
+
+def test_layout_is_read_back(tmp_path):
+    names = generate_dataset(tmp_path, 4, seed=1, progress=False)
+    refs = list_frames(tmp_path)
+    assert [r.name for r in refs] == names
+    r = refs[0]
+    assert read_rgb(r.rgb).shape == (720, 1280, 3)
+    assert read_depth(r.depth).dtype == np.uint16
+    assert set(np.unique(read_label(r.label))) <= {0, 1, 2}
+    assert (tmp_path / "depth_u8" / r.name).is_file()
+    scene = json.loads((tmp_path / "scene" / f"{r.stem}.json").read_text())
+    assert {"camera", "objects", "ground"} <= set(scene)
+    splits = [(tmp_path / f"{s}.txt").read_text().split() for s in ("train", "val", "test")]
+    assert sorted(sum(splits, [])) == sorted(n[:-4] for n in names)
+    assert [x.name for x in list_frames(tmp_path, split="train")] == [n + ".png" for n in splits[0]]
+
+
+def test_demo_end_to_end(tmp_path):
+    from drivable.cli import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--n", "2", "--workers", "1", "--no-real", "--quiet"]) == 0
+    report = (out / "report.md").read_text()
+    assert "reference mode" in report and "default mode" in report
+    for line in report.splitlines():
+        if line.startswith("!["):
+            assert (out / line[line.index("(") + 1 : -1]).is_file()
+    assert (out / "report.html").is_file()
