@@ -13,7 +13,6 @@ pixels that agree with the authors' own labels (``reference-sslg/``).
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import cv2
 import numpy as np
 
 from drivable import generate_label, params_for_mode
+from drivable.demo import default_real_dir  # noqa: E402
 from drivable.dataset import list_frames, read_depth, read_label, read_rgb
 from drivable.geometry import GMRPD_GEOMETRY
 from drivable.metrics import confusion_matrix, scores_from_confusion
@@ -50,15 +50,9 @@ ROWS: list[tuple[str, str, dict]] = [
 ]
 
 
-def default_data() -> Path:
-    env = os.environ.get("DRIVABLE_DATA")
-    root = Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data"
-    return root / "gmrpd-examples"
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=default_data())
+    ap.add_argument("--data", type=Path, default=default_real_dir())
     ap.add_argument("--synthetic", type=int, default=60, help="synthetic frames (0: none)")
     args = ap.parse_args()
     cv2.setNumThreads(1)

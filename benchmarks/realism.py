@@ -11,7 +11,6 @@ mode), and the class shares of the labels.
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import cv2
 import numpy as np
 
 from drivable import D415, generate_label, params_for_mode
+from drivable.demo import default_real_dir  # noqa: E402
 from drivable.dataset import list_frames, read_depth, read_label, read_rgb
 from drivable.geometry import GMRPD_GEOMETRY
 from drivable.metrics import confusion_matrix, scores_from_confusion
@@ -31,12 +31,6 @@ BANDS = {
     "processing crop": (slice(0, 690), slice(180, 1100)),
 }
 DIST_BINS = [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6)]
-
-
-def default_data() -> Path:
-    env = os.environ.get("DRIVABLE_DATA")
-    root = Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data"
-    return root / "gmrpd-examples"
 
 
 def measure(folder: Path) -> dict:
@@ -82,7 +76,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--data", type=Path, default=default_data())
+    ap.add_argument("--data", type=Path, default=default_real_dir())
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     cv2.setNumThreads(1)

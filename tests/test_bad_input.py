@@ -9,7 +9,6 @@ import pytest
 from drivable import FrameError, generate_label
 from drivable.cli import main
 from drivable.dataset import DatasetError, list_frames, read_depth, write_png
-from drivable.render import CameraPose, render_boxes
 
 from helpers import scene_frame, synthetic_dataset, write_frame
 

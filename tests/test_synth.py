@@ -4,7 +4,6 @@ import json
 from dataclasses import replace
 
 import numpy as np
-import pytest
 
 from drivable.dataset import list_frames, read_depth, read_label, read_rgb
 from drivable.synth import SynthConfig, generate_dataset, render_frame, sample_scene

@@ -12,8 +12,6 @@ others are still written), 2 for unusable arguments or folders.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import time
 from pathlib import Path

@@ -16,11 +16,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from tqdm import tqdm
 
 from .dataset import DatasetError, FrameRef, list_frames, read_depth, read_rgb, write_json, write_png
 from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry
-from .parallel import imap_in_workers
+from .parallel import run_in_workers
 from .params import SSLGParams, params_for_mode
 from .sslg import FrameError, generate_label
 
@@ -89,16 +88,7 @@ def _run(args: tuple[FrameRef, LabelJob]) -> FrameOutcome:
 
 def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress: bool = True) -> list[FrameOutcome]:
     """Label ``refs`` with ``workers`` processes; outcomes in input order."""
-    tasks = [(r, job) for r in refs]
-    bar = tqdm(total=len(tasks), desc=f"labelling ({job.mode})", unit="frame", disable=not progress)
-    outcomes: list[FrameOutcome] = []
-    try:
-        for outcome in imap_in_workers(_run, tasks, workers):
-            outcomes.append(outcome)
-            bar.update()
-    finally:
-        bar.close()
-    return outcomes
+    return run_in_workers(_run, [(r, job) for r in refs], workers, f"labelling ({job.mode})", progress)
 
 
 def label_dataset(

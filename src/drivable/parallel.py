@@ -14,7 +14,7 @@ from typing import TypeVar
 
 import cv2
 
-__all__ = ["init_worker", "imap_in_workers"]
+__all__ = ["init_worker", "imap_in_workers", "run_in_workers"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -37,3 +37,16 @@ def imap_in_workers(func: Callable[[T], R], tasks: Iterable[T], workers: int) ->
     ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
     with ctx.Pool(min(workers, len(tasks)), initializer=init_worker) as pool:
         yield from pool.imap(func, tasks, chunksize=1)
+
+
+def run_in_workers(func: Callable[[T], R], tasks: Iterable[T], workers: int, desc: str, progress: bool = True) -> list[R]:
+    """:func:`imap_in_workers` with a progress bar (one tick per task); results in input order."""
+    from tqdm import tqdm
+
+    tasks = list(tasks)
+    results: list[R] = []
+    with tqdm(total=len(tasks), desc=desc, unit="frame", disable=not progress) as bar:
+        for r in imap_in_workers(func, tasks, workers):
+            results.append(r)
+            bar.update()
+    return results

@@ -17,7 +17,7 @@ import numpy as np
 from . import matlab_compat as mc
 from .depth_anomaly import depth_anomaly_map, enclosed_holes, hole_components
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line
-from .fusion import ANOMALY, CLASS_NAMES, UNKNOWN, final_label, fuse_anomaly_maps
+from .fusion import CLASS_NAMES, UNKNOWN, final_label, fuse_anomaly_maps
 from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry
 from .ground import GroundPlane, describe_anomalies, fit_ground_plane, height_above_ground
 from .params import DEFAULT, SSLGParams

@@ -16,11 +16,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from tqdm import tqdm
 
 from ..dataset import write_json, write_png
 from ..geometry import D415, CameraModel
-from ..parallel import imap_in_workers
+from ..parallel import run_in_workers
 from ..render import camera_rotation
 from .raycast import from_local_normal, hit_box, hit_ellipsoid, hit_frustum, to_local
 from .scene import Scene, SceneObject, SceneRanges, sample_scene
@@ -479,14 +478,7 @@ def generate_dataset(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tasks = [(i, seed * 1_000_003 + i, out, config) for i in range(n)]
-    names: list[str] = []
-    bar = tqdm(total=n, desc="synthesising", unit="frame", disable=not progress)
-    try:
-        for name in imap_in_workers(_write_frame, tasks, workers):
-            names.append(name)
-            bar.update()
-    finally:
-        bar.close()
+    names = run_in_workers(_write_frame, tasks, workers, "synthesising", progress)
     n_train = int(round(splits[0] * n))
     n_val = int(round(splits[1] * n))
     for split, part in (("train", names[:n_train]), ("val", names[n_train : n_train + n_val]), ("test", names[n_train + n_val :])):
