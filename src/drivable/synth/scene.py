@@ -161,7 +161,7 @@ class SceneRanges:
     max_object_pixels: float = 8000.0
     """... and cover 700-11000 pixels of the 640x480 processing image; larger
     (nearer or bigger) objects are drawn again."""
-    p_bump: float = 0.5
+    p_bump: float = 0.3
     p_similar_colour: float = 0.25
 
 
@@ -271,7 +271,7 @@ def make_object(kind: str, rng: np.random.Generator, x: float, z: float, colour:
         size = (2 * a, 2 * b)
     elif kind == "sign":  # a fallen sign board lying flat
         h = _u(rng, (0.05, 0.09))
-        w, l = _u(rng, (0.3, 0.5)), _u(rng, (0.2, 0.4))
+        w, l = _u(rng, (0.2, 0.4)), _u(rng, (0.15, 0.3))
         parts = (Part("box", (w / 2, h, l / 2)),)
         size = (w, l)
     elif kind == "bump":
@@ -372,7 +372,8 @@ def sample_scene(seed: int, ranges: SceneRanges = SceneRanges()) -> Scene:
         for _attempt in range(10):
             obj = make_object(k, rng, x, z, _jitter(rng, c, 0.08))
             f_proc = 951.4  # focal length in processing pixels (1367.7 / 1.4375)
-            area = (f_proc * obj.height_m / z) * (f_proc * max(obj.size_m) / z)
+            rows = f_proc * (obj.height_m / z + pose.height_m * min(obj.size_m) / z**2)  # front and top faces
+            area = rows * (f_proc * max(obj.size_m) / z)
             if area <= ranges.max_object_pixels or k == "bump":
                 placed.append(obj)
                 break

@@ -37,7 +37,7 @@ class DepthSensor:
     """Left band width = a + b * (median disparity of the row), in full-resolution pixels."""
     right_band: tuple[float, float] = (70.0, 0.6)
     band_ragged_px: float = 12.0
-    bottom_rows: int = 24
+    bottom_rows: float = 24.0
     edge_jump_px: float = 1.5
     """A disparity step larger than this between neighbours is a depth edge."""
     speckle_share: float = 0.003
@@ -114,7 +114,7 @@ def sensor_depth(
     right = (sensor.right_band[0] + sensor.right_band[1] * row_disp + 1.5 * ragged[:, 4]) / ps
     invalid |= cols < left[:, None]
     invalid |= cols >= (w - right)[:, None]
-    bottom = h - sensor.bottom_rows / ps + np.round(2 * _smooth_noise(rng, (8, w), 6.0 / pixel_scale)[0]) / ps
+    bottom = h - np.round((sensor.bottom_rows + 2 * _smooth_noise(rng, (8, w), 6.0 / pixel_scale)[0]) / ps)
     invalid |= np.arange(h)[:, None] >= bottom[None, :]
 
     mm = np.zeros((h, w), np.float32)
