@@ -3,7 +3,9 @@
 Workers start from a fresh interpreter (``forkserver`` where the platform has
 it, else ``spawn``), never by forking a parent that may already run OpenCV or
 progress-bar threads, which can deadlock the children.  Each worker runs
-single-threaded OpenCV: parallelism comes from the processes.
+single-threaded OpenCV: parallelism comes from the processes.  As with any
+such pool, a script calling these functions with several workers must do so
+under ``if __name__ == "__main__":``.
 """
 
 from __future__ import annotations
