@@ -1,0 +1,310 @@
+"""The segmentation networks of the paper, and a small one for the robot's computer.
+
+Every model is built as ``MODELS[name](num_classes=3, width=1.0)`` and called as
+``model(rgb, depth)`` with ``rgb`` N x 3 x H x W and ``depth`` N x 1 x H x W
+(H and W multiples of 32); it returns N x num_classes x H x W logits.
+``width`` multiplies every channel count (1.0 = the published architecture).
+
+* ``segnet``  (Badrinarayanan et al. 2017): VGG16-BN encoder, decoder with
+  max-unpooling by the encoder's indices; RGB only (the paper's ablation).
+* ``fusenet`` (Hazirbas et al. 2016): a second VGG16-BN encoder for depth whose
+  features are added to the RGB branch after each of the five stages; SegNet's
+  decoder, unpooling by the RGB branch's indices.
+* ``rtfnet50`` / ``rtfnet152`` (Sun et al. 2019): two ResNet encoders, depth
+  added to RGB after conv1 and after each of the four stages; five
+  "upception" decoder blocks; the depth branch's first convolution starts as
+  the mean of the RGB one's weights.
+* ``dacnn`` (Wang and Neumann 2018): DeepLab-LargeFOV VGG16 whose conv1_1,
+  conv2_1, conv3_1, conv4_1, conv5_1 and the dilated fc6 are depth-aware
+  convolutions, with depth-aware average pooling after conv5.
+* ``fastrgbd``: this project's small model (Fast-SCNN-like, early RGB-D fusion,
+  depthwise-separable and inverted-residual blocks) for 30+ fps on a CPU.
+
+Weights are initialised from scratch; ``load_backbone`` loads a local file of
+ImageNet weights where a user has one (nothing is downloaded).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import partial
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from .layers import (
+    DepthAwareAvgPool2d,
+    DepthAwareConv2d,
+    TransBottleneck,
+    cbr,
+    resnet_stages,
+    scaled,
+    vgg16_stages,
+)
+
+__all__ = ["MODELS", "build_model", "count_parameters", "SegNet", "FuseNet", "RTFNet", "DACNN", "FastRGBD", "uses_depth"]
+
+
+class _SegNetDecoder(nn.Module):
+    """SegNet's decoder: five stages, each max-unpooling then 3x3 CBR layers."""
+
+    def __init__(self, num_classes: int, width: float, dropout: float) -> None:
+        super().__init__()
+        s = lambda c: scaled(c, width)  # noqa: E731
+        spec = [
+            [(512, 512), (512, 512), (512, 512)],
+            [(512, 512), (512, 512), (512, 256)],
+            [(256, 256), (256, 256), (256, 128)],
+            [(128, 128), (128, 64)],
+        ]
+        self.stages = nn.ModuleList()
+        for stage in spec:
+            layers: list[nn.Module] = []
+            for a, b in stage:
+                layers += cbr(s(a), s(b))
+            self.stages.append(nn.Sequential(*layers))
+        self.last = nn.Sequential(*cbr(s(64), s(64)), nn.Conv2d(s(64), num_classes, 3, padding=1))
+        self.dropout = nn.Dropout(dropout) if dropout > 0 else nn.Identity()
+
+    def forward(self, y: torch.Tensor, indices: list[torch.Tensor], sizes: list[torch.Size]) -> torch.Tensor:
+        for k, stage in enumerate(self.stages):  # decoder stages 5, 4, 3, 2
+            y = F.max_unpool2d(y, indices[4 - k], 2, 2, output_size=sizes[4 - k])
+            y = stage(y)
+            if k < 3:
+                y = self.dropout(y)
+        y = F.max_unpool2d(y, indices[0], 2, 2, output_size=sizes[0])
+        return self.last(y)
+
+
+class SegNet(nn.Module):
+    """SegNet on RGB alone (``depth`` is accepted and ignored)."""
+
+    def __init__(self, num_classes: int = 3, width: float = 1.0, dropout: float = 0.0) -> None:
+        super().__init__()
+        self.encoder = vgg16_stages(3, width)
+        self.decoder = _SegNetDecoder(num_classes, width, dropout)
+
+    def forward(self, rgb: torch.Tensor, depth: torch.Tensor | None = None) -> torch.Tensor:
+        y, indices, sizes = rgb, [], []
+        for stage in self.encoder:
+            y = stage(y)
+            sizes.append(y.shape[-2:])
+            y, idx = F.max_pool2d(y, 2, 2, return_indices=True)
+            indices.append(idx)
+        return self.decoder(y, indices, sizes)
+
+
+class FuseNet(nn.Module):
+    """FuseNet: depth features summed into the RGB encoder after every stage."""
+
+    def __init__(self, num_classes: int = 3, width: float = 1.0, dropout: float = 0.4, depth_channels: int = 1) -> None:
+        super().__init__()
+        self.rgb_encoder = vgg16_stages(3, width)
+        self.depth_encoder = vgg16_stages(depth_channels, width)
+        self.decoder = _SegNetDecoder(num_classes, width, dropout)
+        self.dropout = nn.Dropout(dropout) if dropout > 0 else nn.Identity()
+
+    def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        y, x, indices, sizes = rgb, depth, [], []
+        for k, (stage_rgb, stage_d) in enumerate(zip(self.rgb_encoder, self.depth_encoder)):
+            x = stage_d(x)
+            y = stage_rgb(y) + x
+            sizes.append(y.shape[-2:])
+            y, idx = F.max_pool2d(y, 2, 2, return_indices=True)
+            indices.append(idx)
+            if k < 4:
+                x = F.max_pool2d(x, 2, 2)
+            if k >= 2:
+                y = self.dropout(y)
+                x = self.dropout(x) if k < 4 else x
+        return self.decoder(y, indices, sizes)
+
+
+class RTFNet(nn.Module):
+    """RTFNet with ResNet-``depth`` encoders for RGB and for depth."""
+
+    def __init__(self, num_classes: int = 3, width: float = 1.0, resnet: int = 50, depth_channels: int = 1) -> None:
+        super().__init__()
+        stem = scaled(64, width)
+
+        def stem_layers(c_in: int) -> nn.ModuleDict:
+            return nn.ModuleDict(
+                {"conv": nn.Conv2d(c_in, stem, 7, stride=2, padding=3, bias=False), "bn": nn.BatchNorm2d(stem)}
+            )
+
+        self.rgb_stem = stem_layers(3)
+        self.depth_stem = stem_layers(depth_channels)
+        with torch.no_grad():  # the depth stem starts as the mean of the RGB stem over its channels
+            mean = self.rgb_stem["conv"].weight.mean(dim=1, keepdim=True)
+            self.depth_stem["conv"].weight.copy_(mean.expand_as(self.depth_stem["conv"].weight))
+        self.rgb_layers, c = resnet_stages(resnet, width)
+        self.depth_layers, _ = resnet_stages(resnet, width)
+        blocks = []
+        for k in range(5):
+            planes = num_classes if k == 4 else c // 2
+            blocks.append(nn.Sequential(TransBottleneck(c, c), TransBottleneck(c, planes, upsample=True)))
+            c = planes
+        self.decoder = nn.Sequential(*blocks)
+
+    def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        y = F.relu(self.rgb_stem["bn"](self.rgb_stem["conv"](rgb)))
+        x = F.relu(self.depth_stem["bn"](self.depth_stem["conv"](depth)))
+        y = F.max_pool2d(y + x, 3, 2, 1)
+        x = F.max_pool2d(x, 3, 2, 1)
+        for layer_rgb, layer_d in zip(self.rgb_layers, self.depth_layers):
+            x = layer_d(x)
+            y = layer_rgb(y) + x
+        return self.decoder(y)
+
+
+class DACNN(nn.Module):
+    """Depth-aware CNN on DeepLab-LargeFOV VGG16 (output stride 8, upsampled)."""
+
+    def __init__(self, num_classes: int = 3, width: float = 1.0, alpha: float = 8.3, dropout: float = 0.5) -> None:
+        super().__init__()
+        s = lambda c: scaled(c, width)  # noqa: E731
+        c_in = 3
+        self.stages = nn.ModuleList()
+        for k, outs in enumerate(((64, 64), (128, 128), (256, 256, 256), (512, 512, 512), (512, 512, 512))):
+            dil = 2 if k == 4 else 1
+            first = DepthAwareConv2d(c_in, s(outs[0]), 3, padding=dil, dilation=dil, alpha=alpha)
+            rest: list[nn.Module] = [nn.BatchNorm2d(s(outs[0])), nn.ReLU(inplace=True)]
+            c = s(outs[0])
+            for o in outs[1:]:
+                rest += cbr(c, s(o), dilation=dil)
+                c = s(o)
+            self.stages.append(nn.ModuleDict({"first": first, "rest": nn.Sequential(*rest)}))
+            c_in = c
+        self.pool5 = DepthAwareAvgPool2d(3, 1, 1, alpha=alpha)
+        self.fc6 = DepthAwareConv2d(c_in, s(1024), 3, padding=12, dilation=12, alpha=alpha)
+        self.fc7 = nn.Conv2d(s(1024), s(1024), 1)
+        self.fc8 = nn.Conv2d(s(1024), num_classes, 1)
+        self.dropout = nn.Dropout(dropout) if dropout > 0 else nn.Identity()
+
+    def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        x, d = rgb, depth
+        for k, stage in enumerate(self.stages):
+            x = stage["rest"](stage["first"](x, d))
+            if k < 3:  # pools 1-3 halve the resolution, pools 4-5 keep it (output stride 8)
+                x = F.max_pool2d(x, 3, 2, 1)
+                d = F.avg_pool2d(d, 3, 2, 1)
+            else:
+                x = F.max_pool2d(x, 3, 1, 1)
+        x = self.pool5(x, d)
+        x = self.dropout(F.relu(self.fc6(x, d)))
+        x = self.dropout(F.relu(self.fc7(x)))
+        x = self.fc8(x)
+        return F.interpolate(x, size=rgb.shape[-2:], mode="bilinear", align_corners=False)
+
+
+class _DSConv(nn.Sequential):
+    """Depthwise-separable convolution with batch norm and ReLU."""
+
+    def __init__(self, c_in: int, c_out: int, stride: int = 1) -> None:
+        super().__init__(
+            nn.Conv2d(c_in, c_in, 3, stride, 1, groups=c_in, bias=False),
+            nn.BatchNorm2d(c_in),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(c_in, c_out, 1, bias=False),
+            nn.BatchNorm2d(c_out),
+            nn.ReLU(inplace=True),
+        )
+
+
+class _InvertedResidual(nn.Module):
+    def __init__(self, c_in: int, c_out: int, stride: int, expand: int = 6) -> None:
+        super().__init__()
+        mid = c_in * expand
+        self.block = nn.Sequential(
+            nn.Conv2d(c_in, mid, 1, bias=False),
+            nn.BatchNorm2d(mid),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(mid, mid, 3, stride, 1, groups=mid, bias=False),
+            nn.BatchNorm2d(mid),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(mid, c_out, 1, bias=False),
+            nn.BatchNorm2d(c_out),
+        )
+        self.residual = stride == 1 and c_in == c_out
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = self.block(x)
+        return x + y if self.residual else y
+
+
+class FastRGBD(nn.Module):
+    """A small RGB-D network for the robot's computer (after Fast-SCNN, with the
+    depth map as a fourth input channel): learning-to-downsample to 1/8, a global
+    branch of inverted residuals to 1/32 with pyramid pooling, fusion at 1/8, a
+    light classifier, bilinear upsampling."""
+
+    def __init__(self, num_classes: int = 3, width: float = 1.0, depth_channels: int = 1) -> None:
+        super().__init__()
+        s = lambda c: scaled(c, width)  # noqa: E731
+        self.down = nn.Sequential(
+            nn.Conv2d(3 + depth_channels, s(32), 3, 2, 1, bias=False),
+            nn.BatchNorm2d(s(32)),
+            nn.ReLU(inplace=True),
+            _DSConv(s(32), s(48), 2),
+            _DSConv(s(48), s(64), 2),
+        )
+        self.glob = nn.Sequential(
+            _InvertedResidual(s(64), s(64), 2),
+            _InvertedResidual(s(64), s(64), 1),
+            _InvertedResidual(s(64), s(96), 2),
+            _InvertedResidual(s(96), s(96), 1),
+            _InvertedResidual(s(96), s(128), 1),
+            _InvertedResidual(s(128), s(128), 1),
+        )
+        self.ppm = nn.ModuleList(nn.Sequential(nn.Conv2d(s(128), s(32), 1, bias=False), nn.BatchNorm2d(s(32)), nn.ReLU(inplace=True)) for _ in range(4))
+        self.ppm_out = nn.Sequential(nn.Conv2d(s(128) + 4 * s(32), s(128), 1, bias=False), nn.BatchNorm2d(s(128)), nn.ReLU(inplace=True))
+        self.fuse_low = nn.Sequential(nn.Conv2d(s(64), s(128), 1, bias=False), nn.BatchNorm2d(s(128)))
+        self.fuse_high = nn.Sequential(
+            nn.Conv2d(s(128), s(128), 3, 1, 1, groups=s(128), bias=False),
+            nn.BatchNorm2d(s(128)),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(s(128), s(128), 1, bias=False),
+            nn.BatchNorm2d(s(128)),
+        )
+        self.classifier = nn.Sequential(_DSConv(s(128), s(128)), _DSConv(s(128), s(128)), nn.Dropout(0.1), nn.Conv2d(s(128), num_classes, 1))
+
+    def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        low = self.down(torch.cat([rgb, depth], dim=1))
+        g = self.glob(low)
+        pooled = [g]
+        for size, branch in zip((1, 2, 3, 6), self.ppm):
+            p = branch(F.adaptive_avg_pool2d(g, size))
+            pooled.append(F.interpolate(p, size=g.shape[-2:], mode="bilinear", align_corners=False))
+        g = self.ppm_out(torch.cat(pooled, dim=1))
+        g = F.interpolate(g, size=low.shape[-2:], mode="bilinear", align_corners=False)
+        y = F.relu(self.fuse_low(low) + self.fuse_high(g))
+        y = self.classifier(y)
+        return F.interpolate(y, size=rgb.shape[-2:], mode="bilinear", align_corners=False)
+
+
+MODELS: dict[str, Callable[..., nn.Module]] = {
+    "fusenet": FuseNet,
+    "rtfnet50": partial(RTFNet, resnet=50),
+    "rtfnet152": partial(RTFNet, resnet=152),
+    "dacnn": DACNN,
+    "segnet": SegNet,
+    "fastrgbd": FastRGBD,
+}
+
+
+def uses_depth(name: str) -> bool:
+    return name != "segnet"
+
+
+def build_model(name: str, num_classes: int = 3, width: float = 1.0) -> nn.Module:
+    """``MODELS[name](num_classes=..., width=...)`` with a clear error for an unknown name."""
+    try:
+        ctor = MODELS[name]
+    except KeyError:
+        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}") from None
+    return ctor(num_classes=num_classes, width=width)
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
