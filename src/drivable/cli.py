@@ -12,6 +12,7 @@ others are still written), 2 for unusable arguments or folders.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -78,6 +79,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--real", type=Path, default=None, help="also label and score a GMRPD folder with hand labels (default: the example frames in ../shared/data when present)")
     p.add_argument("--no-real", action="store_true", help="do not look for the real example frames")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    p = sub.add_parser("train", help="train a segmentation network on self-supervised or manual labels")
+    p.add_argument("data_dir", type=Path, help="GMRPD-layout folder (train.txt / val.txt pick the splits when present)")
+    p.add_argument("--labels", default="manual", help="'manual' (DATA_DIR/label) or a 'drivable label' output folder (default: %(default)s)")
+    p.add_argument("--val-labels", default=None, help="labels to choose the best epoch with (default: the same as --labels)")
+    p.add_argument("--out", type=Path, required=True, help="run folder: last.pt, best.pt, log.csv")
+    p.add_argument("--model", default="fusenet", help="fusenet, rtfnet50, rtfnet152, dacnn, segnet, fastrgbd (%(default)s)")
+    p.add_argument("--width", type=float, default=1.0, help="channel width multiplier (1.0 = the published network)")
+    p.add_argument("--size", type=int, nargs=2, default=(240, 320), metavar=("H", "W"), help="input size (%(default)s)")
+    p.add_argument("--depth-input", choices=["normalised", "metric", "disparity"], default="normalised")
+    p.add_argument("--epochs", type=int, default=400)
+    p.add_argument("--batch-size", type=int, default=4)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--class-weighting", choices=["median_frequency", "none"], default="median_frequency")
+    p.add_argument("--no-augment", action="store_true", help="no flips, crops or colour jitter")
+    p.add_argument("--bf16", action="store_true", help="bfloat16 autocast (AMX CPUs, GPUs)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("predict", help="label frames with a trained network (same format as 'drivable label')")
+    p.add_argument("data_dir", type=Path)
+    p.add_argument("--checkpoint", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--vis", action="store_true", help="also write overlays (vis/)")
+    p.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("export", help="export a checkpoint to ONNX and check it against PyTorch")
+    p.add_argument("checkpoint", type=Path)
+    p.add_argument("onnx", type=Path)
 
     p = sub.add_parser("evaluate", help="score predicted labels against hand labels (Table I)")
     p.add_argument("pred_dir", type=Path, help="folder of predicted label PNGs (or an output folder holding label/)")
@@ -160,9 +191,74 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    try:
+        from .nets.data import DataConfig
+        from .nets.train import TrainConfig, train
+    except ImportError:
+        print("error: training needs PyTorch: pip install -e '.[nets]'", file=sys.stderr)
+        return 2
+    cfg = TrainConfig(
+        model=args.model,
+        width=args.width,
+        data=DataConfig(size=tuple(args.size), depth_input=args.depth_input, augment=not args.no_augment),
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        class_weighting=args.class_weighting,
+        seed=args.seed,
+        bf16=args.bf16,
+    )
+    try:
+        result = train(args.data_dir, args.labels, args.out, cfg, val_labels=args.val_labels, resume=args.resume, progress=not args.quiet)
+    except (DatasetError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(f"best validation mIoU {result.best_miou:.4f} at epoch {result.best_epoch}; checkpoints in {args.out}")
+    return 0
+
+
+def _cmd_predict(args: argparse.Namespace) -> int:
+    from .nets.predict import predict_folder
+
+    try:
+        failed = predict_folder(args.checkpoint, args.data_dir, args.out, args.vis, progress=not args.quiet)
+    except DatasetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for name, msg in failed:
+        print(f"FAILED {name}: {msg}", file=sys.stderr)
+    print(f"labels in {args.out / 'label'}; {len(failed)} failed")
+    return 1 if failed else 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .nets.predict import export_onnx
+
+    try:
+        report = export_onnx(args.checkpoint, args.onnx)
+    except DatasetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"{args.onnx}: onnxruntime vs PyTorch max |diff| {report['max_abs_diff']:.2e}, "
+        f"labels agree on {100 * report['label_agreement']:.2f} % of pixels"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    handlers = {"label": _cmd_label, "evaluate": _cmd_evaluate, "synth": _cmd_synth, "demo": _cmd_demo}
+    handlers = {
+        "label": _cmd_label,
+        "evaluate": _cmd_evaluate,
+        "synth": _cmd_synth,
+        "demo": _cmd_demo,
+        "train": _cmd_train,
+        "predict": _cmd_predict,
+        "export": _cmd_export,
+    }
     return handlers[args.command](args)
 
 

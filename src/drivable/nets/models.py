@@ -1,8 +1,8 @@
 """The segmentation networks of the paper, and a small one for the robot's computer.
 
 Every model is built as ``MODELS[name](num_classes=3, width=1.0)`` and called as
-``model(rgb, depth)`` with ``rgb`` N x 3 x H x W and ``depth`` N x 1 x H x W
-(H and W multiples of 32); it returns N x num_classes x H x W logits.
+``model(rgb, depth)`` with ``rgb`` N x 3 x H x W and ``depth`` N x 1 x H x W;
+it returns N x num_classes x H x W logits.
 ``width`` multiplies every channel count (1.0 = the published architecture).
 
 * ``segnet``  (Badrinarayanan et al. 2017): VGG16-BN encoder, decoder with
@@ -18,7 +18,11 @@ Every model is built as ``MODELS[name](num_classes=3, width=1.0)`` and called as
   conv2_1, conv3_1, conv4_1, conv5_1 and the dilated fc6 are depth-aware
   convolutions, with depth-aware average pooling after conv5.
 * ``fastrgbd``: this project's small model (Fast-SCNN-like, early RGB-D fusion,
-  depthwise-separable and inverted-residual blocks) for 30+ fps on a CPU.
+  depthwise-separable and inverted-residual blocks, a pyramid of fixed average
+  pools for context) for 30+ fps on a CPU.
+
+H and W need not be multiples of 32: the unpooling networks restore odd
+sizes, RTFNet pads its input (replicated) to a multiple of 32 and crops.
 
 Weights are initialised from scratch; ``load_backbone`` loads a local file of
 ImageNet weights where a user has one (nothing is downloaded).
@@ -46,6 +50,22 @@ from .layers import (
 __all__ = ["MODELS", "build_model", "count_parameters", "SegNet", "FuseNet", "RTFNet", "DACNN", "FastRGBD", "uses_depth"]
 
 
+def _unpool(y: torch.Tensor, indices: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Max-unpooling (the same as ``F.max_unpool2d``) written as a scatter into
+    the pre-pooling plane: PyTorch's ONNX exporter cannot export
+    ``max_unpool2d``, while a scatter exports as ONNX ``ScatterElements``."""
+    n, c = y.shape[:2]
+    h, w = int(size[0]), int(size[1])
+    out = y.new_zeros((n, c, h * w))
+    return out.scatter(2, indices.flatten(2), y.flatten(2)).view(n, c, h, w)
+
+
+def _pad_to_multiple(x: torch.Tensor, m: int) -> torch.Tensor:
+    h, w = x.shape[-2:]
+    ph, pw = (-int(h)) % m, (-int(w)) % m
+    return F.pad(x, (0, pw, 0, ph), mode="replicate") if (ph or pw) else x
+
+
 class _SegNetDecoder(nn.Module):
     """SegNet's decoder: five stages, each max-unpooling then 3x3 CBR layers."""
 
@@ -69,11 +89,11 @@ class _SegNetDecoder(nn.Module):
 
     def forward(self, y: torch.Tensor, indices: list[torch.Tensor], sizes: list[torch.Size]) -> torch.Tensor:
         for k, stage in enumerate(self.stages):  # decoder stages 5, 4, 3, 2
-            y = F.max_unpool2d(y, indices[4 - k], 2, 2, output_size=sizes[4 - k])
+            y = _unpool(y, indices[4 - k], sizes[4 - k])
             y = stage(y)
             if k < 3:
                 y = self.dropout(y)
-        y = F.max_unpool2d(y, indices[0], 2, 2, output_size=sizes[0])
+        y = _unpool(y, indices[0], sizes[0])
         return self.last(y)
 
 
@@ -148,6 +168,8 @@ class RTFNet(nn.Module):
         self.decoder = nn.Sequential(*blocks)
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        h, w = rgb.shape[-2:]
+        rgb, depth = _pad_to_multiple(rgb, 32), _pad_to_multiple(depth, 32)  # the decoder doubles 5 times
         y = F.relu(self.rgb_stem["bn"](self.rgb_stem["conv"](rgb)))
         x = F.relu(self.depth_stem["bn"](self.depth_stem["conv"](depth)))
         y = F.max_pool2d(y + x, 3, 2, 1)
@@ -155,7 +177,7 @@ class RTFNet(nn.Module):
         for layer_rgb, layer_d in zip(self.rgb_layers, self.depth_layers):
             x = layer_d(x)
             y = layer_rgb(y) + x
-        return self.decoder(y)
+        return self.decoder(y)[..., :h, :w]
 
 
 class DACNN(nn.Module):
@@ -258,6 +280,7 @@ class FastRGBD(nn.Module):
             _InvertedResidual(s(128), s(128), 1),
         )
         self.ppm = nn.ModuleList(nn.Sequential(nn.Conv2d(s(128), s(32), 1, bias=False), nn.BatchNorm2d(s(32)), nn.ReLU(inplace=True)) for _ in range(4))
+        self.pool_kernels = (0, 4, 2, 1)  # 0: global average; then fixed 4x4, 2x2 and 1x1 average pools
         self.ppm_out = nn.Sequential(nn.Conv2d(s(128) + 4 * s(32), s(128), 1, bias=False), nn.BatchNorm2d(s(128)), nn.ReLU(inplace=True))
         self.fuse_low = nn.Sequential(nn.Conv2d(s(64), s(128), 1, bias=False), nn.BatchNorm2d(s(128)))
         self.fuse_high = nn.Sequential(
@@ -273,9 +296,10 @@ class FastRGBD(nn.Module):
         low = self.down(torch.cat([rgb, depth], dim=1))
         g = self.glob(low)
         pooled = [g]
-        for size, branch in zip((1, 2, 3, 6), self.ppm):
-            p = branch(F.adaptive_avg_pool2d(g, size))
-            pooled.append(F.interpolate(p, size=g.shape[-2:], mode="bilinear", align_corners=False))
+        for k, branch in zip(self.pool_kernels, self.ppm):
+            # a pyramid of context (fixed pooling windows, so that it exports to ONNX at any size)
+            p = g.mean(dim=(2, 3), keepdim=True) if k == 0 else F.avg_pool2d(g, k, k, ceil_mode=True)
+            pooled.append(F.interpolate(branch(p), size=g.shape[-2:], mode="bilinear", align_corners=False))
         g = self.ppm_out(torch.cat(pooled, dim=1))
         g = F.interpolate(g, size=low.shape[-2:], mode="bilinear", align_corners=False)
         y = F.relu(self.fuse_low(low) + self.fuse_high(g))

@@ -1,0 +1,159 @@
+"""Training data: RGB, a depth input and labels in the label generator's geometry.
+
+Frames are cropped and resized like the label generator's (crop rows 0..689,
+columns 180..1099, then the network's input size), so that network outputs and
+self-supervised labels are pixel-aligned.  Labels come from a label-generator
+output folder (``self-supervised``: ``LABELS/label/NAME.png``) or from the
+dataset's hand labels (``manual``).  Decoded frames are cached in memory at the
+input size (5 bytes a pixel), so later epochs do no PNG decoding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ..dataset import DatasetError, FrameRef, list_frames, read_depth, read_label, read_rgb
+from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry
+
+__all__ = ["DepthInput", "DataConfig", "RGBDSegmentationDataset", "class_weights", "RGB_MEAN", "RGB_STD"]
+
+DepthInput = Literal["normalised", "metric", "disparity"]
+RGB_MEAN = (0.485, 0.456, 0.406)
+RGB_STD = (0.229, 0.224, 0.225)
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    size: tuple[int, int] = (240, 320)
+    """Network input (height, width); multiples of 32."""
+    depth_input: DepthInput = "normalised"
+    """``normalised``: depth / the frame's largest valid depth, as GMRPD's
+    ``depth_u8`` (the paper's input); ``metric``: metres / 10; ``disparity``:
+    f b / depth in pixels / 100.  0 where depth is invalid."""
+    augment: bool = False
+    """Random horizontal flip, random crop-and-resize (scale 0.8-1) and colour
+    jitter, applied alike to image, depth and label."""
+
+
+def depth_channel(depth_mm: np.ndarray, kind: DepthInput, camera: CameraModel = D415) -> np.ndarray:
+    """The network's depth input, float32, 0 where depth is invalid."""
+    valid = camera.valid_depth(depth_mm)
+    d = depth_mm.astype(np.float32)
+    if kind == "normalised":
+        top = float(d[valid].max()) if valid.any() else 1.0
+        return np.where(valid, d / top, 0).astype(np.float32)
+    if kind == "metric":
+        return np.where(valid, d / 10000.0, 0).astype(np.float32)
+    if kind == "disparity":
+        return camera.disparity_from_depth(depth_mm) / np.float32(100.0)
+    raise ValueError(f"unknown depth input {kind!r}")
+
+
+def _resize(img: np.ndarray, size: tuple[int, int], nearest: bool) -> np.ndarray:
+    return cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_AREA)
+
+
+class RGBDSegmentationDataset(Dataset):
+    """(rgb, depth, label) tensors of one GMRPD-layout folder.
+
+    ``labels``: ``"manual"`` for ``DATA/label/``, or the path of a label
+    generator output folder (holding ``label/``).  ``split`` picks a split list.
+    """
+
+    def __init__(
+        self,
+        data_dir: str | Path,
+        labels: str | Path = "manual",
+        split: str | None = None,
+        config: DataConfig = DataConfig(),
+        geometry: FrameGeometry = GMRPD_GEOMETRY,
+        camera: CameraModel = D415,
+        seed: int = 0,
+    ) -> None:
+        self.refs: list[FrameRef] = list_frames(data_dir, split)
+        if labels == "manual":
+            self.label_dir = Path(data_dir) / "label"
+        else:
+            root = Path(labels)
+            self.label_dir = root / "label" if (root / "label").is_dir() else root
+        missing = [r.name for r in self.refs if not (self.label_dir / r.name).is_file()]
+        if missing:
+            raise DatasetError(f"{self.label_dir}: no label for {len(missing)} frames, e.g. {missing[0]}")
+        if any(r.depth is None for r in self.refs):
+            raise DatasetError(f"{data_dir}: frames without depth_u16/, e.g. {next(r.name for r in self.refs if r.depth is None)}")
+        self.config, self.geometry, self.camera, self.seed = config, geometry, camera, seed
+        self.epoch = 0
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def __len__(self) -> int:
+        return len(self.refs)
+
+    def set_epoch(self, epoch: int) -> None:
+        """Augmentations are a function of (seed, epoch, index): runs are repeatable and resumable."""
+        self.epoch = epoch
+
+    def _load(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if i not in self._cache:
+            ref = self.refs[i]
+            g, size = self.geometry, self.config.size
+            rgb = _resize(g.crop(read_rgb(ref.rgb)), size, nearest=False)
+            depth = _resize(depth_channel(g.crop(read_depth(ref.depth)), self.config.depth_input, self.camera), size, nearest=True)
+            label = read_label(self.label_dir / ref.name)
+            label = g.nearest_to_proc(label) if label.shape != g.proc_shape else label
+            label = _resize(label, size, nearest=True)
+            self._cache[i] = (rgb, depth.astype(np.float16), label)
+        return self._cache[i]
+
+    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        rgb, depth, label = self._load(i)
+        depth = depth.astype(np.float32)
+        rgb_f = rgb.astype(np.float32) / 255.0
+        if self.config.augment:
+            rng = np.random.default_rng((self.seed, self.epoch, i))
+            rgb_f, depth, label = _augment(rgb_f, depth, label, rng)
+        rgb_f = (rgb_f - np.asarray(RGB_MEAN, np.float32)) / np.asarray(RGB_STD, np.float32)
+        return (
+            torch.from_numpy(np.ascontiguousarray(rgb_f.transpose(2, 0, 1))),
+            torch.from_numpy(np.ascontiguousarray(depth[None])),
+            torch.from_numpy(np.ascontiguousarray(label.astype(np.int64))),
+        )
+
+
+def _augment(rgb: np.ndarray, depth: np.ndarray, label: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    h, w = label.shape
+    if rng.random() < 0.5:
+        rgb, depth, label = rgb[:, ::-1], depth[:, ::-1], label[:, ::-1]
+    scale = rng.uniform(0.8, 1.0)
+    ch, cw = int(h * scale), int(w * scale)
+    y0, x0 = int(rng.integers(0, h - ch + 1)), int(rng.integers(0, w - cw + 1))
+    sl = (slice(y0, y0 + ch), slice(x0, x0 + cw))
+    rgb = cv2.resize(np.ascontiguousarray(rgb[sl]), (w, h), interpolation=cv2.INTER_LINEAR)
+    depth = cv2.resize(np.ascontiguousarray(depth[sl]), (w, h), interpolation=cv2.INTER_NEAREST)
+    label = cv2.resize(np.ascontiguousarray(label[sl]), (w, h), interpolation=cv2.INTER_NEAREST)
+    gain = rng.uniform(0.75, 1.25, 3).astype(np.float32) * np.float32(rng.uniform(0.8, 1.2))
+    rgb = np.clip(rgb * gain + np.float32(rng.uniform(-0.05, 0.05)), 0, 1)
+    return rgb, depth, label
+
+
+def class_weights(dataset: RGBDSegmentationDataset, num_classes: int = 3) -> torch.Tensor:
+    """Median-frequency balancing (Eigen and Fergus): ``median(f) / f_c`` with
+    ``f_c`` the share of class c among the pixels of the frames holding it.
+    The remedy for road anomalies being about 1 % of the pixels."""
+    counts = np.zeros(num_classes)
+    present = np.zeros(num_classes)
+    for i in range(len(dataset)):
+        label = dataset._load(i)[2]
+        c = np.bincount(label.ravel(), minlength=num_classes)[:num_classes]
+        counts += c
+        present += (c > 0) * label.size
+    freq = np.where(present > 0, counts / np.maximum(present, 1), 0)
+    med = np.median(freq[freq > 0]) if (freq > 0).any() else 1.0
+    w = np.where(freq > 0, med / np.maximum(freq, 1e-12), 0.0)
+    return torch.tensor(w, dtype=torch.float32)

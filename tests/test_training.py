@@ -1,0 +1,115 @@
+"""Training, checkpoints, resumption, prediction, ONNX export, torchrun."""
+
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from drivable.cli import main  # noqa: E402
+from drivable.dataset import read_depth, read_label, read_rgb  # noqa: E402
+from drivable.nets.data import DataConfig, RGBDSegmentationDataset, class_weights  # noqa: E402
+from drivable.nets.predict import export_onnx, load_checkpoint, predict_label  # noqa: E402
+from drivable.nets.train import TrainConfig, train  # noqa: E402
+from drivable.synth import generate_dataset  # noqa: E402
+
+SMALL = TrainConfig(model="fastrgbd", width=0.5, data=DataConfig(size=(64, 96)), epochs=2, batch_size=4, lr=0.05, seed=0)
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("train")
+    generate_dataset(root, 8, seed=11, progress=False)
+    return root
+
+
+def test_a_few_dozen_steps_drive_the_loss_down_and_iou_up(tiny_data, tmp_path):
+    # overfit four frames: train and validate on the same split
+    (tiny_data / "train4.txt").write_text("".join(f"synth{i:05d}\n" for i in range(4)))
+    cfg = replace(SMALL, epochs=30)
+    ds = RGBDSegmentationDataset(tiny_data, "manual", "train4", cfg.data)
+    torch.manual_seed(0)
+    from drivable.nets import build_model
+    from drivable.nets.train import _collate, evaluate_model
+    from drivable.metrics import scores_from_confusion
+
+    model = build_model(cfg.model, 3, cfg.width)
+    opt = torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=0.9, weight_decay=5e-4)
+    rgb, depth, label = _collate(ds, list(range(4)), torch.device("cpu"))
+    before = scores_from_confusion(evaluate_model(model, ds, torch.device("cpu"))).miou
+    losses = []
+    for _ in range(cfg.epochs):
+        model.train()
+        loss = torch.nn.functional.cross_entropy(model(rgb, depth), label)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss))
+    after = scores_from_confusion(evaluate_model(model, ds, torch.device("cpu"))).miou
+    assert losses[-1] < 0.6 * losses[0]
+    assert after > before + 0.2
+
+
+def test_median_frequency_weights_favour_the_rare_class(tiny_data):
+    w = class_weights(RGBDSegmentationDataset(tiny_data, "manual", None, SMALL.data))
+    assert w[2] > w[1] and w[2] > w[0]
+
+
+def test_checkpoint_round_trip_gives_identical_predictions(tiny_data, tmp_path):
+    result = train(tiny_data, "manual", tmp_path / "run", SMALL, progress=False)
+    model, meta = load_checkpoint(result.last_checkpoint)
+    assert meta["model"] == "fastrgbd" and meta["input_size"] == [64, 96] and meta["class_names"] == ["unknown", "drivable", "anomaly"]
+    rgb, depth = read_rgb(tiny_data / "rgb" / "synth00000.png"), read_depth(tiny_data / "depth_u16" / "synth00000.png")
+    a = predict_label(model, meta, rgb, depth)
+    model2, _ = load_checkpoint(result.last_checkpoint)
+    assert a.shape == (480, 640) and a.dtype == np.uint8
+    assert np.array_equal(a, predict_label(model2, meta, rgb, depth))
+    assert (tmp_path / "run" / "log.csv").read_text().count("\n") == SMALL.epochs + 1
+
+
+def test_resume_gives_the_same_weights_as_an_uninterrupted_run(tiny_data, tmp_path):
+    cfg = replace(SMALL, epochs=3, data=replace(SMALL.data, augment=True))
+    full = train(tiny_data, "manual", tmp_path / "full", cfg, progress=False)
+    train(tiny_data, "manual", tmp_path / "cut", cfg, progress=False, stop_after_epoch=1)
+    resumed = train(tiny_data, "manual", tmp_path / "cut", cfg, resume=True, progress=False)
+    a = torch.load(full.last_checkpoint, weights_only=False)["state_dict"]
+    b = torch.load(resumed.last_checkpoint, weights_only=False)["state_dict"]
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+
+
+def test_predict_and_evaluate_through_the_command(tiny_data, tmp_path, capsys):
+    ck = train(tiny_data, "manual", tmp_path / "run", SMALL, progress=False).best_checkpoint
+    assert main(["predict", str(tiny_data), "--checkpoint", str(ck), "--out", str(tmp_path / "pred"), "--vis", "--quiet"]) == 0
+    assert read_label(tmp_path / "pred" / "label" / "synth00000.png").shape == (480, 640)
+    assert main(["evaluate", str(tmp_path / "pred"), str(tiny_data)]) == 0
+    assert main(["predict", str(tiny_data), "--checkpoint", str(tmp_path / "nope.pt"), "--out", str(tmp_path / "x")]) == 2
+
+
+@pytest.mark.parametrize("name", ["fastrgbd", "fusenet"])
+def test_onnx_export_matches_pytorch(tiny_data, tmp_path, name):
+    pytest.importorskip("onnxruntime")
+    cfg = replace(SMALL, model=name, width=0.125 if name != "fastrgbd" else 0.5, epochs=1)
+    ck = train(tiny_data, "manual", tmp_path / name, cfg, progress=False).last_checkpoint
+    report = export_onnx(ck, tmp_path / f"{name}.onnx")
+    assert report["max_abs_diff"] < 1e-3
+    assert report["label_agreement"] > 0.999
+
+
+def test_two_process_torchrun_on_cpu(tiny_data, tmp_path):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [
+        sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
+        "-m", "drivable.cli", "train", str(tiny_data), "--labels", "manual", "--out", str(tmp_path / "ddp"),
+        "--model", "fastrgbd", "--width", "0.5", "--size", "64", "96", "--epochs", "1", "--batch-size", "2", "--quiet",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert Path(tmp_path / "ddp" / "last.pt").is_file()
+    assert "best validation mIoU" in proc.stdout
