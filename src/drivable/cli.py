@@ -106,6 +106,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vis", action="store_true", help="also write overlays (vis/)")
     p.add_argument("--quiet", action="store_true")
 
+    p = sub.add_parser("experiment", help="the paper's Table I: networks trained on SSLG and on manual labels")
+    p.add_argument("data_dir", type=Path, help="GMRPD-layout folder with hand labels (train/val/test lists, or split 60/20/20)")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--models", default="fusenet,rtfnet50,dacnn,segnet", help="comma-separated (%(default)s)")
+    p.add_argument("--labels", default="sslg,manual", help="comma-separated label sources (%(default)s)")
+    p.add_argument("--sslg-mode", default="default", choices=sorted(MODES))
+    p.add_argument("--width", type=float, default=1.0)
+    p.add_argument("--size", type=int, nargs=2, default=(240, 320), metavar=("H", "W"))
+    p.add_argument("--epochs", type=int, default=400)
+    p.add_argument("--batch-size", type=int, default=4)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--workers", type=int, default=1, help="processes for the label generator")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quiet", action="store_true")
+
     p = sub.add_parser("export", help="export a checkpoint to ONNX and check it against PyTorch")
     p.add_argument("checkpoint", type=Path)
     p.add_argument("onnx", type=Path)
@@ -233,6 +248,25 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from .metrics import format_table
+    from .nets.data import DataConfig
+    from .nets.experiment import run_experiment
+    from .nets.train import TrainConfig
+
+    cfg = TrainConfig(width=args.width, data=DataConfig(size=tuple(args.size), augment=True), epochs=args.epochs,
+                      batch_size=args.batch_size, lr=args.lr, seed=args.seed)
+    try:
+        rows = run_experiment(args.data_dir, args.out, args.models.split(","), args.labels.split(","), cfg,
+                              args.sslg_mode, args.workers, progress=not args.quiet)
+    except (DatasetError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(format_table(rows))
+    print(f"table and JSON in {args.out}")
+    return 0
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
     from .nets.predict import export_onnx
 
@@ -258,6 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         "train": _cmd_train,
         "predict": _cmd_predict,
         "export": _cmd_export,
+        "experiment": _cmd_experiment,
     }
     return handlers[args.command](args)
 

@@ -64,7 +64,8 @@ class RGBDSegmentationDataset(Dataset):
     """(rgb, depth, label) tensors of one GMRPD-layout folder.
 
     ``labels``: ``"manual"`` for ``DATA/label/``, or the path of a label
-    generator output folder (holding ``label/``).  ``split`` picks a split list.
+    generator output folder (holding ``label/``).  ``split`` picks a split list,
+    ``names`` (frame names or stems) a subset.
     """
 
     def __init__(
@@ -76,8 +77,12 @@ class RGBDSegmentationDataset(Dataset):
         geometry: FrameGeometry = GMRPD_GEOMETRY,
         camera: CameraModel = D415,
         seed: int = 0,
+        names: list[str] | None = None,
     ) -> None:
         self.refs: list[FrameRef] = list_frames(data_dir, split)
+        if names is not None:
+            wanted = {Path(n).stem for n in names}
+            self.refs = [r for r in self.refs if r.stem in wanted]
         if labels == "manual":
             self.label_dir = Path(data_dir) / "label"
         else:

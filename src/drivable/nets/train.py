@@ -149,10 +149,14 @@ def train(
     resume: bool = False,
     progress: bool = True,
     stop_after_epoch: int | None = None,
+    train_names: list[str] | None = None,
+    val_names: list[str] | None = None,
 ) -> TrainResult:
     """Train ``config.model`` on ``data_dir`` with ``labels`` (``"manual"`` or a
     label-generator output folder); validate with ``val_labels`` (default: the
-    same source).  Writes ``out_dir/last.pt``, ``best.pt``, ``log.csv``.
+    same source).  The splits are ``train.txt`` and ``val.txt`` of the data
+    folder (or ``train_names`` / ``val_names``; without any, every frame serves
+    both).  Writes ``out_dir/last.pt``, ``best.pt``, ``log.csv``.
     ``stop_after_epoch`` ends the run early (as an interruption would)."""
     rank, world = _distributed()
     device = _device()
@@ -162,11 +166,13 @@ def train(
     np.random.seed(config.seed % 2**32)
 
     has_splits = (Path(data_dir) / "train.txt").is_file() and (Path(data_dir) / "val.txt").is_file()
-    train_split, val_split = ("train", "val") if has_splits else (None, None)
-    if has_splits and not read_split(Path(data_dir), "val"):
+    train_split, val_split = ("train", "val") if has_splits and train_names is None else (None, None)
+    if train_split and not read_split(Path(data_dir), "val"):
         train_split, val_split = "train", "train"
-    train_ds = RGBDSegmentationDataset(data_dir, labels, train_split, replace(config.data, augment=config.data.augment), seed=config.seed)
-    val_ds = RGBDSegmentationDataset(data_dir, val_labels or labels, val_split, replace(config.data, augment=False), seed=config.seed)
+    train_ds = RGBDSegmentationDataset(data_dir, labels, train_split, config.data, seed=config.seed, names=train_names)
+    val_ds = RGBDSegmentationDataset(
+        data_dir, val_labels or labels, val_split, replace(config.data, augment=False), seed=config.seed, names=val_names or train_names
+    )
     if len(train_ds) == 0:
         raise DatasetError(f"{data_dir}: no training frames")
 

@@ -1,0 +1,76 @@
+"""Speed and memory of the segmentation networks on this machine.
+
+    python benchmarks/bench_nets.py [--models ...] [--widths 0.25 1.0] [--sizes 240x320 480x640] [--threads 2]
+
+For every model, width and input size: inference ms per batch (batch 1 and 4,
+fp32 and bf16 autocast), frames per second at batch 1, one training step
+(forward + backward + SGD) at batch 4, and the peak resident memory of the
+process while doing so.  Prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+
+import torch
+
+from drivable.nets import MODELS, build_model, count_parameters
+
+
+def _time(fn, repeats: int) -> float:
+    fn()  # warm-up
+    t = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - t) / repeats * 1000
+
+
+def peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--models", nargs="+", default=list(MODELS))
+    ap.add_argument("--widths", type=float, nargs="+", default=[0.25])
+    ap.add_argument("--sizes", nargs="+", default=["240x320"])
+    ap.add_argument("--threads", type=int, default=torch.get_num_threads())
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    print(f"PyTorch {torch.__version__}, {args.threads} threads\n")
+    print("| model | width | size | params (M) | infer b1 fp32 ms | fps b1 | infer b1 bf16 ms | infer b4 fp32 ms | train step b4 ms | peak RSS MB |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name in args.models:
+        for width in args.widths:
+            for size in args.sizes:
+                h, w = (int(v) for v in size.split("x"))
+                model = build_model(name, 3, width).eval()
+                x1 = (torch.randn(1, 3, h, w), torch.rand(1, 1, h, w))
+                x4 = (torch.randn(4, 3, h, w), torch.rand(4, 1, h, w))
+                with torch.no_grad():
+                    t1 = _time(lambda: model(*x1), args.repeats)
+                    with torch.autocast("cpu", dtype=torch.bfloat16):
+                        t1b = _time(lambda: model(*x1), args.repeats)
+                    t4 = _time(lambda: model(*x4), max(args.repeats // 2, 1))
+                model.train()
+                opt = torch.optim.SGD(model.parameters(), lr=1e-3, momentum=0.9)
+                target = torch.randint(0, 3, (4, h, w))
+
+                def step() -> None:
+                    loss = torch.nn.functional.cross_entropy(model(*x4), target)
+                    opt.zero_grad()
+                    loss.backward()
+                    opt.step()
+
+                ts = _time(step, max(args.repeats // 2, 1))
+                print(
+                    f"| {name} | {width} | {h}x{w} | {count_parameters(model) / 1e6:.2f} | {t1:.1f} | {1000 / t1:.1f} | "
+                    f"{t1b:.1f} | {t4:.1f} | {ts:.1f} | {peak_mb():.0f} |"
+                )
+
+
+if __name__ == "__main__":
+    main()
