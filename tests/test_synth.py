@@ -4,6 +4,7 @@ import json
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from drivable.dataset import list_frames, read_depth, read_label, read_rgb
 from drivable.synth import SynthConfig, generate_dataset, render_frame, sample_scene
@@ -85,9 +86,11 @@ def test_demo_end_to_end(tmp_path):
     from drivable.cli import main
 
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--n", "2", "--workers", "1", "--no-real", "--quiet"]) == 0
+    assert main(["demo", "--out", str(out), "--n", "4", "--workers", "1", "--no-real", "--quiet", "--train-seconds", "2"]) == 0
     report = (out / "report.md").read_text()
     assert "reference mode" in report and "default mode" in report
+    pytest.importorskip("torch")
+    assert "fastrgbd trained on them" in report
     for line in report.splitlines():
         if line.startswith("!["):
             assert (out / line[line.index("(") + 1 : -1]).is_file()

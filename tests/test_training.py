@@ -113,3 +113,16 @@ def test_two_process_torchrun_on_cpu(tiny_data, tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert Path(tmp_path / "ddp" / "last.pt").is_file()
     assert "best validation mIoU" in proc.stdout
+
+
+def test_experiment_command_prints_table_one(tiny_data, tmp_path, capsys):
+    code = main([
+        "experiment", str(tiny_data), "--out", str(tmp_path / "exp"), "--models", "fastrgbd", "--labels", "sslg,manual",
+        "--width", "0.5", "--size", "64", "96", "--epochs", "1", "--quiet",
+    ])
+    assert code == 0
+    text = capsys.readouterr().out
+    lines = [ln for ln in text.splitlines() if "|" in ln]
+    assert lines[2].startswith("SSLG (default)")  # the label generator's row first, after the two header lines
+    assert any(ln.startswith("fastrgbd (sslg)") for ln in lines) and any(ln.startswith("fastrgbd (manual)") for ln in lines)
+    assert (tmp_path / "exp" / "results.json").is_file()

@@ -73,11 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="the built-in demo: synthesise, label, evaluate, report (no dataset needed)")
     p.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (%(default)s)")
-    p.add_argument("--n", type=int, default=12, help="synthetic frames (%(default)s)")
+    p.add_argument("--n", type=int, default=24, help="synthetic frames (%(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic frames (%(default)s)")
     p.add_argument("--workers", type=int, default=2, help="worker processes (%(default)s)")
     p.add_argument("--real", type=Path, default=None, help="also label and score a GMRPD folder with hand labels (default: the example frames in ../shared/data when present)")
     p.add_argument("--no-real", action="store_true", help="do not look for the real example frames")
+    p.add_argument("--train-seconds", type=float, default=60.0, help="train the small network this long (0: no network; %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
     p = sub.add_parser("train", help="train a segmentation network on self-supervised or manual labels")
@@ -201,7 +202,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import default_real_dir, run_demo
 
     real = None if args.no_real else (args.real or default_real_dir())
-    report = run_demo(args.out, n=args.n, seed=args.seed, workers=args.workers, real_dir=real, progress=not args.quiet)
+    report = run_demo(args.out, n=args.n, seed=args.seed, workers=args.workers, real_dir=real, progress=not args.quiet, train_seconds=args.train_seconds)
     print(f"report: {report}")
     return 0
 

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset import list_frames, read_label, read_rgb, write_png
+from .dataset import list_frames, read_depth, read_label, read_rgb, write_png
 from .geometry import GMRPD_GEOMETRY
 from .labelling import LabelJob, label_frames
-from .metrics import Scores, evaluate_folders, format_table
+from .metrics import Scores, confusion_matrix, evaluate_folders, format_table, scores_from_confusion
 from .visualize import overlay
 
 __all__ = ["default_real_dir", "run_demo"]
@@ -98,11 +98,12 @@ def _gallery(data: Path, labels: Path, out: Path, names: list[str], tag: str) ->
 
 def run_demo(
     out_dir: str | Path,
-    n: int = 12,
+    n: int = 24,
     seed: int = 0,
     workers: int = 2,
     real_dir: Path | None = None,
     progress: bool = True,
+    train_seconds: float = 60.0,
 ) -> Path:
     """Run the demo into ``out_dir``; returns the path of ``report.md`` (an
     HTML copy, ``report.html``, sits next to it)."""
@@ -156,11 +157,60 @@ def run_demo(
         lines += ["", "Table I style:", "", "```", format_table({m: s for m, (s, _) in real_scores.items()}), "```", ""]
         real_names = [r.name for r in list_frames(real_dir)][:5]
         lines += [f"![{p}]({p})" for p in _gallery(Path(real_dir), out / "real-labels", out, real_names, "real")]
+    if train_seconds > 0:
+        lines += _network_section(synth, out, progress, train_seconds)
     lines += ["", f"Demo run time: {time.perf_counter() - t_start:.0f} s."]
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n")
     (out / "report.html").write_text(_to_html(lines))
     return report
+
+
+def _network_section(synth: Path, out: Path, progress: bool, budget_s: float = 60.0) -> list[str]:
+    """Train the small network for about a minute on the label generator's
+    labels of the synthetic training frames (self-supervised: no exact label is
+    used), and score it and the labels on the held-out test frames."""
+    try:
+        import torch
+
+        from .nets.data import DataConfig
+        from .nets.experiment import splits_of
+        from .nets.predict import load_checkpoint, predict_label
+        from .nets.train import TrainConfig, train
+    except ImportError:
+        return ["", "(PyTorch is not installed: `pip install -e '.[nets]'` adds a trained network to this report.)"]
+    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    splits = splits_of(synth)
+    sslg = out / "synthetic-labels" / "labels-default"
+    cfg = TrainConfig(model="fastrgbd", width=0.5, data=DataConfig(size=(120, 160), augment=True), epochs=500, batch_size=4, lr=0.02)
+    t0 = time.perf_counter()
+    result = train(synth, sslg, out / "network", cfg, progress=progress, train_names=splits["train"], val_names=splits["val"], time_budget_s=budget_s)
+    elapsed = time.perf_counter() - t0
+    net, meta = load_checkpoint(result.best_checkpoint)
+    conf_net = np.zeros((3, 3), np.int64)
+    conf_sslg = np.zeros((3, 3), np.int64)
+    for stem in splits["test"]:
+        gt = GMRPD_GEOMETRY.nearest_to_proc(read_label(synth / "label" / f"{stem}.png"))
+        rgb = read_rgb(synth / "rgb" / f"{stem}.png")
+        pred = predict_label(net, meta, rgb, read_depth(synth / "depth_u16" / f"{stem}.png"))
+        conf_net += confusion_matrix(pred, gt)
+        conf_sslg += confusion_matrix(read_label(sslg / "label" / f"{stem}.png"), gt)
+    return [
+        "",
+        "## A network trained on the self-supervised labels",
+        "",
+        f"`fastrgbd` (width 0.5, 120x160 input) trained for {elapsed:.0f} s ({len(result.history)} epochs) on the "
+        f"default-mode labels of the {len(splits['train'])} training frames, best epoch {result.best_epoch} on "
+        f"{len(splits['val'])} validation frames; scored on the {len(splits['test'])} test frames against their exact labels:",
+        "",
+        "| labels | unknown IoU | drivable IoU | anomaly IoU | mean precision | mean recall | mean IoU |",
+        "|---|---|---|---|---|---|---|",
+        _score_row("label generator (default mode)", scores_from_confusion(conf_sslg)),
+        _score_row("fastrgbd trained on them", scores_from_confusion(conf_net)),
+        "",
+        "A minute of training on a CPU is far from the paper's 400 epochs: this row shows the whole path works, not "
+        "what the networks reach (`drivable experiment` runs the comparison).",
+    ]
 
 
 def _to_html(lines: list[str]) -> str:

@@ -151,13 +151,16 @@ def train(
     stop_after_epoch: int | None = None,
     train_names: list[str] | None = None,
     val_names: list[str] | None = None,
+    time_budget_s: float | None = None,
 ) -> TrainResult:
     """Train ``config.model`` on ``data_dir`` with ``labels`` (``"manual"`` or a
     label-generator output folder); validate with ``val_labels`` (default: the
     same source).  The splits are ``train.txt`` and ``val.txt`` of the data
     folder (or ``train_names`` / ``val_names``; without any, every frame serves
     both).  Writes ``out_dir/last.pt``, ``best.pt``, ``log.csv``.
-    ``stop_after_epoch`` ends the run early (as an interruption would)."""
+    ``stop_after_epoch`` ends the run early (as an interruption would);
+    ``time_budget_s`` ends it after the first epoch that exceeds the budget."""
+    t_start = time.perf_counter()
     rank, world = _distributed()
     device = _device()
     out = Path(out_dir)
@@ -257,6 +260,8 @@ def train(
                     if k != "epoch":
                         tb.add_scalar(k, v, epoch + 1)
         if stop_after_epoch is not None and epoch + 1 >= stop_after_epoch:
+            break
+        if time_budget_s is not None and time.perf_counter() - t_start > time_budget_s:
             break
     if tb is not None:
         tb.close()
