@@ -93,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=400)
     p.add_argument("--batch-size", type=int, default=4)
     p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--class-weighting", choices=["median_frequency", "none"], default="median_frequency")
+    p.add_argument("--class-weighting", choices=["median_frequency", "sqrt_median_frequency", "none"], default="sqrt_median_frequency")
     p.add_argument("--no-augment", action="store_true", help="no flips, crops or colour jitter")
     p.add_argument("--bf16", action="store_true", help="bfloat16 autocast (AMX CPUs, GPUs)")
     p.add_argument("--seed", type=int, default=0)

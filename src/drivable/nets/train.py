@@ -49,7 +49,9 @@ class TrainConfig:
     lr: float = 1e-3
     momentum: float = 0.9
     weight_decay: float = 5e-4
-    class_weighting: Literal["median_frequency", "none"] = "median_frequency"
+    class_weighting: Literal["median_frequency", "sqrt_median_frequency", "none"] = "sqrt_median_frequency"
+    """Class weights of the cross-entropy: the square root of median-frequency
+    balancing (measured best: see README, Table I), the full weights, or none."""
     seed: int = 0
     bf16: bool = False
     """bfloat16 autocast (fast on CPUs with AMX and on GPUs)."""
@@ -184,7 +186,11 @@ def train(
         model = model.to(memory_format=torch.channels_last)
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     opt = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum, weight_decay=config.weight_decay)
-    weights = class_weights(train_ds, config.num_classes).to(device) if config.class_weighting == "median_frequency" else None
+    weights = None
+    if config.class_weighting != "none":
+        weights = class_weights(train_ds, config.num_classes).to(device)
+        if config.class_weighting == "sqrt_median_frequency":
+            weights = weights.sqrt()
 
     start, best, best_epoch, history = 0, -1.0, -1, []
     last_path, best_path = out / "last.pt", out / "best.pt"
