@@ -104,13 +104,6 @@ class FrameGeometry:
             )
         return image[self.row_start : self.row_stop, self.col_start : self.col_stop]
 
-    def proc_to_full_coords(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pixel-centre mapping from processing to full-resolution coordinates."""
-        sr, sc = self.scale
-        full_r = (np.asarray(rows, np.float64) + 0.5) * sr - 0.5 + self.row_start
-        full_c = (np.asarray(cols, np.float64) + 0.5) * sc - 0.5 + self.col_start
-        return full_r, full_c
-
     def nearest_to_proc(self, image: np.ndarray) -> np.ndarray:
         """Crop and nearest-neighbour resize to the processing size (OpenCV convention:
         source index = floor(target index * scale), the convention of the data

@@ -60,6 +60,8 @@ class SSLGResult:
     drivable_initial: np.ndarray | None = None
     drivable: np.ndarray | None = None
     anomaly_region: np.ndarray | None = None
+    drivable_label: np.ndarray | None = None
+    """What Algorithm 2 labels drivable where no anomaly is (M_D, or M_D with its holes)."""
     depth_anomaly: np.ndarray | None = None
     rgb_anomaly_original: np.ndarray | None = None
     rgb_anomaly: np.ndarray | None = None
@@ -274,13 +276,8 @@ def generate_label_prepared(
     timer.lap("rgb")
 
     result.fused = fuse_anomaly_maps(result.rgb_anomaly, result.depth_anomaly, params.alpha)
-    drivable_label = result.drivable
-    if params.drivable_includes_holes:
-        drivable_label = result.anomaly_region
-    elif params.ground_model == "plane":  # holes that are no anomaly are ground with missing depth
-        drivable_label = result.anomaly_region & (result.plane.disparity(shape) > max_ground_disparity_range(params, camera))
     result.label, anomaly = final_label(
-        result.fused, drivable_label, params.kappa, params.kappa_inclusive, params.anomaly_median, params.anomaly_seed
+        result.fused, result.drivable_label, params.kappa, params.kappa_inclusive, params.anomaly_median, params.anomaly_seed
     )
     timer.lap("fusion")
 
@@ -303,6 +300,7 @@ def _drivable_by_line(result: SSLGResult, params: SSLGParams, camera: CameraMode
     lines_mask = anomaly_lines_mask(frame.disparity_int, result.lines.anomalies, params.drivable_band_px)
     result.depth_anomaly = depth_anomaly_map(holes, lines_mask)
     result.anomaly_region = result.drivable | (result.depth_anomaly > 0)
+    result.drivable_label = result.anomaly_region if params.drivable_includes_holes else result.drivable
     result.plane = GroundPlane.from_line(line)
     _, cam_h = result.plane.normal_and_height(camera, geometry)
     result.height_mm = height_above_ground(frame.disparity, result.plane.disparity(frame.disparity.shape), cam_h)
@@ -357,6 +355,7 @@ def _drivable_by_plane(result: SSLGResult, params: SSLGParams, camera: CameraMod
     holes = enclosed_holes(result.drivable, beyond, params.hole_contact)
     region = result.drivable | (holes & (in_range | near))
     result.anomaly_region = region
+    result.drivable_label = region & in_range  # holes that are no anomaly: ground with missing depth
     with np.errstate(invalid="ignore"):
         evidence = np.clip(height * np.float32(1.0 / params.anomaly_height_mm), 0.0, 1.0)
     evidence[np.isnan(height)] = params.missing_depth_evidence

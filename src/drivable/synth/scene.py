@@ -288,7 +288,7 @@ def make_object(kind: str, rng: np.random.Generator, x: float, z: float, colour:
     return SceneObject(kind.replace("_small", ""), category, x, z, yaw, h, size, colour, parts, dark, glossy)
 
 
-def _sample_side(rng: np.random.Generator, sign: int) -> Side:
+def _sample_side(rng: np.random.Generator) -> Side:
     kind = _pick(rng, ["open", "wall", "wall", "grass", "kerb", "railing"])
     if kind == "open":
         return Side("open", 99.0)
@@ -319,7 +319,7 @@ def sample_scene(seed: int, ranges: SceneRanges = SceneRanges()) -> Scene:
         "alt_share": 0.3 if (kind == "tiles" and rng.random() < 0.4) else 0.0,
         "alt_colour": _jitter(rng, (0.62, 0.50, 0.40), 0.1),
     }
-    left, right = _sample_side(rng, -1), _sample_side(rng, 1)
+    left, right = _sample_side(rng), _sample_side(rng)
     far_kind = _pick(rng, ["open", "building", "building", "vegetation", "vegetation", "wall"])
     far_dist = {"building": (9.0, 30.0), "vegetation": (6.5, 15.0), "wall": (8.0, 14.0), "open": (99.0, 99.0)}[far_kind]
     far_dist = _u(rng, far_dist)
