@@ -104,3 +104,13 @@ def test_depth_aware_pooling_ignores_a_depth_edge():
     out = DepthAwareAvgPool2d(3, 1, 1, alpha=8.3)(x, depth)
     plain = torch.nn.functional.avg_pool2d(x, 3, 1, 1, count_include_pad=False)
     assert out[0, 0, 2, 2] < 1e-3 < plain[0, 0, 2, 2]  # next to the edge, only its own surface counts
+
+
+def test_depth_aware_convolution_accepts_channels_last_weights():
+    torch.manual_seed(3)
+    conv = DepthAwareConv2d(4, 5, 3, padding=1)
+    x, depth = torch.randn(2, 4, 6, 7), torch.rand(2, 1, 6, 7)
+    expected = conv(x, depth)
+    conv = conv.to(memory_format=torch.channels_last)
+    got = conv(x.contiguous(memory_format=torch.channels_last), depth.contiguous(memory_format=torch.channels_last))
+    assert torch.allclose(got, expected, atol=1e-5)

@@ -1,5 +1,6 @@
 """Training, checkpoints, resumption, prediction, ONNX export, torchrun."""
 
+import json
 import os
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from drivable.cli import main  # noqa: E402
 from drivable.dataset import read_depth, read_label, read_rgb  # noqa: E402
 from drivable.nets.data import DataConfig, RGBDSegmentationDataset, class_weights  # noqa: E402
 from drivable.nets.predict import export_onnx, load_checkpoint, predict_label  # noqa: E402
-from drivable.nets.train import TrainConfig, train  # noqa: E402
+from drivable.nets.train import TrainConfig, learning_rate, train  # noqa: E402
 from drivable.synth import generate_dataset  # noqa: E402
 
 SMALL = TrainConfig(model="fastrgbd", width=0.5, data=DataConfig(size=(64, 96)), epochs=2, batch_size=4, lr=0.05, seed=0)
@@ -53,6 +54,13 @@ def test_a_few_dozen_steps_drive_the_loss_down_and_iou_up(tiny_data, tmp_path):
     after = scores_from_confusion(evaluate_model(model, ds, torch.device("cpu"))).miou
     assert losses[-1] < 0.6 * losses[0]
     assert after > before + 0.2
+
+
+def test_poly_schedule_decays_from_the_base_rate_and_constant_keeps_it():
+    poly = replace(SMALL, epochs=10, lr=0.01, lr_schedule="poly")
+    rates = [learning_rate(poly, e) for e in range(10)]
+    assert rates[0] == 0.01 and all(a > b > 0 for a, b in zip(rates, rates[1:]))
+    assert {learning_rate(replace(poly, lr_schedule="constant"), e) for e in range(10)} == {0.01}
 
 
 def test_median_frequency_weights_favour_the_rare_class(tiny_data):
@@ -116,13 +124,20 @@ def test_two_process_torchrun_on_cpu(tiny_data, tmp_path):
 
 
 def test_experiment_command_prints_table_one(tiny_data, tmp_path, capsys):
-    code = main([
-        "experiment", str(tiny_data), "--out", str(tmp_path / "exp"), "--models", "fastrgbd", "--labels", "sslg,manual",
-        "--width", "0.5", "--size", "64", "96", "--epochs", "1", "--quiet",
-    ])
-    assert code == 0
+    args = [
+        "experiment", str(tiny_data), "--out", str(tmp_path / "exp"), "--models", "fastrgbd:0.5", "--labels", "sslg,sslg-reference,manual",
+        "--width", "0.25", "--size", "64", "96", "--epochs", "1", "--quiet",
+    ]
+    assert main(args) == 0
     text = capsys.readouterr().out
     lines = [ln for ln in text.splitlines() if "|" in ln]
-    assert lines[2].startswith("SSLG (default)")  # the label generator's row first, after the two header lines
-    assert any(ln.startswith("fastrgbd (sslg)") for ln in lines) and any(ln.startswith("fastrgbd (manual)") for ln in lines)
-    assert (tmp_path / "exp" / "results.json").is_file()
+    # the label generator's rows first, after the two header lines
+    assert lines[2].startswith("SSLG (default)") and lines[3].startswith("SSLG (reference)")
+    for source in ("sslg", "sslg-reference", "manual"):
+        assert any(ln.startswith(f"fastrgbd ({source})") for ln in lines), source
+    results = json.loads((tmp_path / "exp" / "results.json").read_text())
+    assert set(results["widths"].values()) == {0.5}
+    # finished runs are skipped on --resume (the same table comes back)
+    assert main(args + ["--resume"]) == 0
+    assert [ln for ln in capsys.readouterr().out.splitlines() if "|" in ln] == lines
+    assert main(args[:7] + ["sslg-bogus"] + args[8:]) == 2

@@ -87,16 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--val-labels", default=None, help="labels to choose the best epoch with (default: the same as --labels)")
     p.add_argument("--out", type=Path, required=True, help="run folder: last.pt, best.pt, log.csv")
     p.add_argument("--model", default="fusenet", help="fusenet, rtfnet50, rtfnet152, dacnn, segnet, fastrgbd (%(default)s)")
-    p.add_argument("--width", type=float, default=1.0, help="channel width multiplier (1.0 = the published network)")
-    p.add_argument("--size", type=int, nargs=2, default=(240, 320), metavar=("H", "W"), help="input size (%(default)s)")
-    p.add_argument("--depth-input", choices=["normalised", "metric", "disparity"], default="normalised")
-    p.add_argument("--epochs", type=int, default=400)
-    p.add_argument("--batch-size", type=int, default=4)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--class-weighting", choices=["median_frequency", "sqrt_median_frequency", "none"], default="sqrt_median_frequency")
-    p.add_argument("--no-augment", action="store_true", help="no flips, crops or colour jitter")
-    p.add_argument("--bf16", action="store_true", help="bfloat16 autocast (AMX CPUs, GPUs)")
-    p.add_argument("--seed", type=int, default=0)
+    _add_training_options(p)
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     p.add_argument("--quiet", action="store_true")
 
@@ -110,16 +101,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("experiment", help="the paper's Table I: networks trained on SSLG and on manual labels")
     p.add_argument("data_dir", type=Path, help="GMRPD-layout folder with hand labels (train/val/test lists, or split 60/20/20)")
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--models", default="fusenet,rtfnet50,dacnn,segnet", help="comma-separated (%(default)s)")
-    p.add_argument("--labels", default="sslg,manual", help="comma-separated label sources (%(default)s)")
-    p.add_argument("--sslg-mode", default="default", choices=sorted(MODES))
-    p.add_argument("--width", type=float, default=1.0)
-    p.add_argument("--size", type=int, nargs=2, default=(240, 320), metavar=("H", "W"))
-    p.add_argument("--epochs", type=int, default=400)
-    p.add_argument("--batch-size", type=int, default=4)
-    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--models", default="fusenet,rtfnet50,dacnn,segnet",
+                   help="comma-separated NAME or NAME:WIDTH (a width of its own, else --width) (%(default)s)")
+    p.add_argument("--labels", default="sslg,manual",
+                   help="comma-separated label sources: manual, sslg (the --sslg-mode labels), sslg-MODE (%(default)s)")
+    p.add_argument("--sslg-mode", default="default", choices=sorted(MODES), help="label generator preset of 'sslg' (%(default)s)")
+    p.add_argument("--resume", action="store_true", help="continue interrupted trainings in OUT and skip finished ones")
+    _add_training_options(p)
     p.add_argument("--workers", type=int, default=1, help="processes for the label generator")
-    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quiet", action="store_true")
 
     p = sub.add_parser("export", help="export a checkpoint to ONNX and check it against PyTorch")
@@ -207,24 +196,48 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_train(args: argparse.Namespace) -> int:
-    try:
-        from .nets.data import DataConfig
-        from .nets.train import TrainConfig, train
-    except ImportError:
-        print("error: training needs PyTorch: pip install -e '.[nets]'", file=sys.stderr)
-        return 2
-    cfg = TrainConfig(
-        model=args.model,
+def _add_training_options(p: argparse.ArgumentParser) -> None:
+    """The options of ``TrainConfig`` (shared by ``train`` and ``experiment``)."""
+    p.add_argument("--width", type=float, default=1.0, help="channel width multiplier (1.0 = the published network)")
+    p.add_argument("--size", type=int, nargs=2, default=(240, 320), metavar=("H", "W"), help="input size (%(default)s)")
+    p.add_argument("--depth-input", choices=["normalised", "metric", "disparity"], default="normalised")
+    p.add_argument("--epochs", type=int, default=400)
+    p.add_argument("--batch-size", type=int, default=4)
+    p.add_argument("--lr", type=float, default=1e-3, help="base learning rate (%(default)s)")
+    p.add_argument("--lr-schedule", choices=["constant", "poly"], default="constant", help="constant, or poly decay to 0 over the epochs (%(default)s)")
+    p.add_argument("--class-weighting", choices=["median_frequency", "sqrt_median_frequency", "none"], default="sqrt_median_frequency")
+    p.add_argument("--no-augment", action="store_true", help="no flips, crops or colour jitter")
+    p.add_argument("--bf16", action="store_true", help="bfloat16 autocast (AMX CPUs, GPUs)")
+    p.add_argument("--channels-last", action="store_true", help="channels-last memory format (faster with --bf16 on CPUs)")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def _train_config(args: argparse.Namespace, model: str = "fusenet"):
+    from .nets.data import DataConfig
+    from .nets.train import TrainConfig
+
+    return TrainConfig(
+        model=model,
         width=args.width,
         data=DataConfig(size=tuple(args.size), depth_input=args.depth_input, augment=not args.no_augment),
         epochs=args.epochs,
         batch_size=args.batch_size,
         lr=args.lr,
+        lr_schedule=args.lr_schedule,
         class_weighting=args.class_weighting,
         seed=args.seed,
         bf16=args.bf16,
+        channels_last=args.channels_last,
     )
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    try:
+        from .nets.train import train
+    except ImportError:
+        print("error: training needs PyTorch: pip install -e '.[nets]'", file=sys.stderr)
+        return 2
+    cfg = _train_config(args, model=args.model)
     try:
         result = train(args.data_dir, args.labels, args.out, cfg, val_labels=args.val_labels, resume=args.resume, progress=not args.quiet)
     except (DatasetError, ValueError) as exc:
@@ -251,15 +264,17 @@ def _cmd_predict(args: argparse.Namespace) -> int:
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from .metrics import format_table
-    from .nets.data import DataConfig
-    from .nets.experiment import run_experiment
-    from .nets.train import TrainConfig
 
-    cfg = TrainConfig(width=args.width, data=DataConfig(size=tuple(args.size), augment=True), epochs=args.epochs,
-                      batch_size=args.batch_size, lr=args.lr, seed=args.seed)
+    try:
+        from .nets.experiment import run_experiment
+    except ImportError:
+        print("error: the experiment needs PyTorch: pip install -e '.[nets]'", file=sys.stderr)
+        return 2
+
+    cfg = _train_config(args)
     try:
         rows = run_experiment(args.data_dir, args.out, args.models.split(","), args.labels.split(","), cfg,
-                              args.sslg_mode, args.workers, progress=not args.quiet)
+                              args.sslg_mode, args.workers, progress=not args.quiet, resume=args.resume)
     except (DatasetError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -17,10 +17,11 @@ from ..dataset import list_frames, read_depth, read_label, read_rgb, read_split
 from ..geometry import GMRPD_GEOMETRY
 from ..labelling import LabelJob, label_frames
 from ..metrics import Scores, confusion_matrix, format_table, scores_from_confusion
+from ..params import MODES
 from .predict import load_checkpoint, predict_label
 from .train import TrainConfig, train
 
-__all__ = ["run_experiment", "splits_of"]
+__all__ = ["run_experiment", "splits_of", "parse_model", "parse_source"]
 
 
 def splits_of(data_dir: Path) -> dict[str, list[str]]:
@@ -43,6 +44,26 @@ def _score_labels(data_dir: Path, names: list[str], label_of) -> Scores:
     return scores_from_confusion(conf)
 
 
+def parse_model(spec: str, default_width: float) -> tuple[str, float]:
+    """``"dacnn"`` or ``"dacnn:0.25"`` -> (name, width)."""
+    name, _, width = spec.partition(":")
+    try:
+        return name.strip(), float(width) if width else default_width
+    except ValueError:
+        raise ValueError(f"{spec!r}: a model is NAME or NAME:WIDTH (e.g. fastrgbd:1.0)") from None
+
+
+def parse_source(source: str, sslg_mode: str) -> str | None:
+    """``"manual"`` -> None; ``"sslg"`` -> ``sslg_mode``; ``"sslg-reference"`` -> ``"reference"``."""
+    if source == "manual":
+        return None
+    if source == "sslg":
+        return sslg_mode
+    if source.startswith("sslg-") and source[5:] in MODES:
+        return source[5:]
+    raise ValueError(f"unknown label source {source!r}; choose manual, sslg or sslg-MODE with MODE one of {', '.join(sorted(MODES))}")
+
+
 def run_experiment(
     data_dir: str | Path,
     out_dir: str | Path,
@@ -52,23 +73,36 @@ def run_experiment(
     sslg_mode: str = "default",
     workers: int = 1,
     progress: bool = True,
+    resume: bool = False,
 ) -> dict[str, Scores]:
-    """Rows of Table I, the label generator's first; also writes ``table.txt`` and ``results.json``."""
+    """Rows of Table I: the label generator's first (one row per mode used),
+    then every model (``NAME`` or ``NAME:WIDTH``) trained on every label source
+    (``manual``, ``sslg`` = ``sslg_mode``, or ``sslg-MODE``), scored on the test
+    split against the hand labels.  Also writes ``table.txt`` and
+    ``results.json``.  ``resume`` continues interrupted runs (and skips finished
+    ones) in ``out_dir``."""
     data, out = Path(data_dir), Path(out_dir)
+    specs = [parse_model(m, config.width) for m in models]
+    modes = [parse_source(s, sslg_mode) for s in label_sources]
     splits = splits_of(data)
-    sslg_dir = out / f"sslg-{sslg_mode}"
     refs = list_frames(data)
-    label_frames(refs, LabelJob(sslg_dir, sslg_mode), workers, progress)
     rows: dict[str, Scores] = {}
-    rows[f"SSLG ({sslg_mode})"] = _score_labels(data, splits["test"], lambda s: read_label(sslg_dir / "label" / f"{s}.png"))
-    for model in models:
-        for source in label_sources:
-            labels = str(sslg_dir) if source == "sslg" else "manual"
-            run = out / f"{model}-{source}"
-            cfg = replace(config, model=model)
-            train(data, labels, run, cfg, progress=progress, train_names=splits["train"], val_names=splits["val"])
+    widths: dict[str, float] = {}
+    for mode in dict.fromkeys([m for m in modes if m] or [sslg_mode]):  # the label generator's rows
+        sslg_dir = out / f"sslg-{mode}"
+        label_frames(refs, LabelJob(sslg_dir, mode), workers, progress)
+        rows[f"SSLG ({mode})"] = _score_labels(data, splits["test"], lambda s: read_label(sslg_dir / "label" / f"{s}.png"))
+    for model, width in specs:
+        for source, mode in zip(label_sources, modes):
+            name = "manual" if mode is None else f"sslg-{mode}"
+            run = out / f"{model}-{name}"
+            cfg = replace(config, model=model, width=width)
+            train(data, "manual" if mode is None else str(out / name), run, cfg, progress=progress,
+                  train_names=splits["train"], val_names=splits["val"], resume=resume)
             net, meta = load_checkpoint(run / "best.pt")
-            rows[f"{model} ({source})"] = _score_labels(
+            row = f"{model} ({source})"
+            widths[row] = width
+            rows[row] = _score_labels(
                 data,
                 splits["test"],
                 lambda s: predict_label(net, meta, read_rgb(data / "rgb" / f"{s}.png"), read_depth(data / "depth_u16" / f"{s}.png")),
@@ -79,7 +113,9 @@ def run_experiment(
         json.dumps(
             {
                 "splits": {k: len(v) for k, v in splits.items()},
-                "config": {"epochs": config.epochs, "size": list(config.data.size), "width": config.width},
+                "config": {"epochs": config.epochs, "size": list(config.data.size), "lr": config.lr, "lr_schedule": config.lr_schedule,
+                           "batch_size": config.batch_size, "bf16": config.bf16},
+                "widths": widths,
                 "rows": {k: {"mean": v.mean.as_dict(), **{c: s.as_dict() for c, s in v.classes.items()}} for k, v in rows.items()},
             },
             indent=2,

@@ -85,7 +85,7 @@ class DepthAwareConv2d(nn.Conv2d):
         cols = F.unfold(x, k, dilation=d, padding=p, stride=s)  # N, C*k*k, L
         sim = _depth_similarity(depth, k, s, p, d, self.alpha)  # N, k*k, L
         cols = (cols.view(n, c, k * k, -1) * sim.unsqueeze(1)).view(n, c * k * k, -1)
-        out = self.weight.view(self.out_channels, -1) @ cols  # N, O, L
+        out = self.weight.reshape(self.out_channels, -1) @ cols  # N, O, L (reshape: the weight may be channels_last)
         if self.bias is not None:
             out = out + self.bias.view(1, -1, 1)
         return out.view(n, self.out_channels, out_h, out_w)

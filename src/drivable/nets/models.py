@@ -256,21 +256,25 @@ class _InvertedResidual(nn.Module):
 
 
 class FastRGBD(nn.Module):
-    """A small RGB-D network for the robot's computer (after Fast-SCNN, with the
-    depth map as a fourth input channel): learning-to-downsample to 1/8, a global
-    branch of inverted residuals to 1/32 with pyramid pooling, fusion at 1/8, a
-    light classifier, bilinear upsampling."""
+    """A small RGB-D network for the robot's computer (ours; after Fast-SCNN).
 
-    def __init__(self, num_classes: int = 3, width: float = 1.0, depth_channels: int = 1) -> None:
+    Early fusion: RGB, the depth map and the normalised image row (-1 at the
+    top, 1 at the bottom; the ground's depth is a function of the row, so the
+    row tells a raised object from the floor) as five input channels.
+    Learning-to-downsample to 1/8, a global branch of inverted residuals to 1/32
+    with a pyramid of context, fusion at 1/8, then a light decoder that adds the
+    1/4 and 1/2 features back (small anomalies are a few pixels wide at 1/8)
+    before the classifier.  ``row_channel`` and ``skips`` switch the two
+    additions off (the measured ablation in the README).
+    """
+
+    def __init__(self, num_classes: int = 3, width: float = 1.0, depth_channels: int = 1, row_channel: bool = True, skips: bool = True) -> None:
         super().__init__()
         s = lambda c: scaled(c, width)  # noqa: E731
-        self.down = nn.Sequential(
-            nn.Conv2d(3 + depth_channels, s(32), 3, 2, 1, bias=False),
-            nn.BatchNorm2d(s(32)),
-            nn.ReLU(inplace=True),
-            _DSConv(s(32), s(48), 2),
-            _DSConv(s(48), s(64), 2),
-        )
+        self.row_channel, self.skips = row_channel, skips
+        self.stem = nn.Sequential(nn.Conv2d(3 + depth_channels + int(row_channel), s(32), 3, 2, 1, bias=False), nn.BatchNorm2d(s(32)), nn.ReLU(inplace=True))
+        self.down4 = _DSConv(s(32), s(48), 2)
+        self.down8 = _DSConv(s(48), s(64), 2)
         self.glob = nn.Sequential(
             _InvertedResidual(s(64), s(64), 2),
             _InvertedResidual(s(64), s(64), 1),
@@ -290,10 +294,23 @@ class FastRGBD(nn.Module):
             nn.Conv2d(s(128), s(128), 1, bias=False),
             nn.BatchNorm2d(s(128)),
         )
-        self.classifier = nn.Sequential(_DSConv(s(128), s(128)), _DSConv(s(128), s(128)), nn.Dropout(0.1), nn.Conv2d(s(128), num_classes, 1))
+        self.head8 = nn.Sequential(_DSConv(s(128), s(128)), _DSConv(s(128), s(64)))
+        if skips:
+            self.skip4 = nn.Sequential(nn.Conv2d(s(48), s(64), 1, bias=False), nn.BatchNorm2d(s(64)))
+            self.head4 = _DSConv(s(64), s(32))
+            self.skip2 = nn.Sequential(nn.Conv2d(s(32), s(32), 1, bias=False), nn.BatchNorm2d(s(32)))
+            self.head2 = _DSConv(s(32), s(32))
+        self.classifier = nn.Sequential(nn.Dropout(0.1), nn.Conv2d(s(32) if skips else s(64), num_classes, 1))
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
-        low = self.down(torch.cat([rgb, depth], dim=1))
+        inputs = [rgb, depth]
+        if self.row_channel:
+            n, _, h, w = rgb.shape
+            rows = torch.arange(h, dtype=rgb.dtype, device=rgb.device) * (2.0 / max(h - 1, 1)) - 1.0
+            inputs.append(rows.view(1, 1, h, 1).expand(n, 1, h, w))
+        x2 = self.stem(torch.cat(inputs, dim=1))
+        x4 = self.down4(x2)
+        low = self.down8(x4)
         g = self.glob(low)
         pooled = [g]
         for k, branch in zip(self.pool_kernels, self.ppm):
@@ -302,9 +319,11 @@ class FastRGBD(nn.Module):
             pooled.append(F.interpolate(branch(p), size=g.shape[-2:], mode="bilinear", align_corners=False))
         g = self.ppm_out(torch.cat(pooled, dim=1))
         g = F.interpolate(g, size=low.shape[-2:], mode="bilinear", align_corners=False)
-        y = F.relu(self.fuse_low(low) + self.fuse_high(g))
-        y = self.classifier(y)
-        return F.interpolate(y, size=rgb.shape[-2:], mode="bilinear", align_corners=False)
+        y = self.head8(F.relu(self.fuse_low(low) + self.fuse_high(g)))
+        if self.skips:
+            y = self.head4(F.relu(F.interpolate(y, size=x4.shape[-2:], mode="bilinear", align_corners=False) + self.skip4(x4)))
+            y = self.head2(F.relu(F.interpolate(y, size=x2.shape[-2:], mode="bilinear", align_corners=False) + self.skip2(x2)))
+        return F.interpolate(self.classifier(y), size=rgb.shape[-2:], mode="bilinear", align_corners=False)
 
 
 MODELS: dict[str, Callable[..., nn.Module]] = {

@@ -49,6 +49,9 @@ class TrainConfig:
     lr: float = 1e-3
     momentum: float = 0.9
     weight_decay: float = 5e-4
+    lr_schedule: Literal["constant", "poly"] = "constant"
+    """The paper's base learning rate throughout, or poly decay
+    ``lr * (1 - epoch / epochs) ** 0.9`` per epoch (measured: see README)."""
     class_weighting: Literal["median_frequency", "sqrt_median_frequency", "none"] = "sqrt_median_frequency"
     """Class weights of the cross-entropy: the square root of median-frequency
     balancing (measured best: see README, Table I), the full weights, or none."""
@@ -65,6 +68,13 @@ class TrainResult:
     last_checkpoint: Path
     best_checkpoint: Path
     history: list[dict]
+
+
+def learning_rate(config: TrainConfig, epoch: int) -> float:
+    """The learning rate of an epoch (0-based): constant, or poly decay."""
+    if config.lr_schedule == "poly":
+        return config.lr * (1.0 - epoch / config.epochs) ** 0.9
+    return config.lr
 
 
 def _distributed() -> tuple[int, int]:
@@ -212,6 +222,8 @@ def train(
 
     for epoch in range(start, config.epochs):
         t0 = time.perf_counter()
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(config, epoch)
         train_ds.set_epoch(epoch)
         net.train()
         order = _epoch_order(len(train_ds), config.seed, epoch, rank, world)
