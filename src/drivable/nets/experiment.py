@@ -1,6 +1,8 @@
 """The paper's experiment (Table I): every network trained on the label
-generator's labels and on the hand labels, scored on the test split against the
-hand labels, next to the label generator itself.
+generator's labels (of one or several of its modes) and on the hand labels,
+scored on the test split against the hand labels, next to the label generator
+itself.  The best epoch is chosen on the validation split with the labels the
+network learnt from, so the SSLG rows use no hand label before the test.
 
 Without split lists the frames are split 60/20/20 by name (test at least one).
 """
