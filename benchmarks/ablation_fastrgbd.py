@@ -27,7 +27,7 @@ from drivable.dataset import list_frames, read_depth, read_label, read_rgb
 from drivable.labelling import LabelJob, label_frames
 from drivable.nets import MODELS, build_model
 from drivable.nets.data import DataConfig
-from drivable.nets.experiment import _score_labels, splits_of
+from drivable.nets.experiment import score_labels, splits_of
 from drivable.nets.models import FastRGBD
 from drivable.nets.predict import load_checkpoint, predict_label
 from drivable.nets.train import TrainConfig, train
@@ -72,7 +72,7 @@ def main() -> None:
             generate_dataset(data, args.n, seed=args.seed, workers=2)
         label_frames(list_frames(data), LabelJob(sslg, "default"), 2, True)
         splits = splits_of(data)
-        sslg_scores = _score_labels(data, splits["test"], lambda s: read_label(sslg / "label" / f"{s}.png"))
+        sslg_scores = score_labels(data, splits["test"], lambda s: read_label(sslg / "label" / f"{s}.png"))
         base = TrainConfig(model="fastrgbd", data=DataConfig(size=(h, w)), epochs=args.epochs, batch_size=8, lr=0.01, seed=0)
         print(f"\n{args.n} synthetic frames (seed {args.seed}), {args.size}, {args.epochs} epochs, batch 8, lr 0.01, trained on SSLG labels; test mIoU against the exact labels\n")
         print(f"label generator (default) on the test split: mIoU {100 * sslg_scores.miou:.1f}, anomaly IoU {100 * sslg_scores.classes['anomaly'].iou:.1f}\n")
@@ -83,7 +83,7 @@ def main() -> None:
             result = train(data, sslg, run, replace(base, model=name, lr_schedule=schedule), progress=False,
                            train_names=splits["train"], val_names=splits["val"])
             net, meta = load_checkpoint(result.best_checkpoint)
-            sc = _score_labels(data, splits["test"], lambda s: predict_label(net, meta, read_rgb(data / "rgb" / f"{s}.png"), read_depth(data / "depth_u16" / f"{s}.png")))
+            sc = score_labels(data, splits["test"], lambda s: predict_label(net, meta, read_rgb(data / "rgb" / f"{s}.png"), read_depth(data / "depth_u16" / f"{s}.png")))
             params = sum(p.numel() for p in net.parameters()) / 1e6
             iou = {k: 100 * v.iou for k, v in sc.classes.items()}
             print(f"| {label} | {params:.2f} M | {inference_ms(name):.1f} | {100 * sc.miou:.1f} | {iou['unknown']:.1f} | {iou['drivable']:.1f} | {iou['anomaly']:.1f} | {result.best_epoch} |", flush=True)

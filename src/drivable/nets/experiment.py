@@ -23,7 +23,7 @@ from ..params import MODES
 from .predict import load_checkpoint, predict_label
 from .train import TrainConfig, train
 
-__all__ = ["run_experiment", "splits_of", "parse_model", "parse_source"]
+__all__ = ["run_experiment", "splits_of", "score_labels", "parse_model", "parse_source"]
 
 
 def splits_of(data_dir: Path) -> dict[str, list[str]]:
@@ -38,7 +38,8 @@ def splits_of(data_dir: Path) -> dict[str, list[str]]:
     return {"train": train_part, "val": stems[len(train_part) : len(train_part) + n_val] or train_part, "test": stems[n - n_test :]}
 
 
-def _score_labels(data_dir: Path, names: list[str], label_of) -> Scores:
+def score_labels(data_dir: Path, names: list[str], label_of) -> Scores:
+    """Pooled scores of ``label_of(stem)`` (a 640x480 label) against the hand labels of ``names``."""
     conf = np.zeros((3, 3), np.int64)
     for stem in names:
         gt = GMRPD_GEOMETRY.nearest_to_proc(read_label(data_dir / "label" / f"{stem}.png"))
@@ -93,7 +94,7 @@ def run_experiment(
     for mode in dict.fromkeys([m for m in modes if m] or [sslg_mode]):  # the label generator's rows
         sslg_dir = out / f"sslg-{mode}"
         label_frames(refs, LabelJob(sslg_dir, mode), workers, progress)
-        rows[f"SSLG ({mode})"] = _score_labels(data, splits["test"], lambda s: read_label(sslg_dir / "label" / f"{s}.png"))
+        rows[f"SSLG ({mode})"] = score_labels(data, splits["test"], lambda s: read_label(sslg_dir / "label" / f"{s}.png"))
     for model, width in specs:
         for source, mode in zip(label_sources, modes):
             name = "manual" if mode is None else f"sslg-{mode}"
@@ -104,7 +105,7 @@ def run_experiment(
             net, meta = load_checkpoint(run / "best.pt")
             row = f"{model} ({source})"
             widths[row] = width
-            rows[row] = _score_labels(
+            rows[row] = score_labels(
                 data,
                 splits["test"],
                 lambda s: predict_label(net, meta, read_rgb(data / "rgb" / f"{s}.png"), read_depth(data / "depth_u16" / f"{s}.png")),
