@@ -36,7 +36,7 @@ def test_label_and_evaluate_end_to_end(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "Anomaly" in printed and "All" in printed
     scores = json.loads(js.read_text())
-    assert set(scores) == {"classes", "mean", "frames"}
+    assert set(scores) == {"classes", "mean", "mean_over", "frames"}
     assert set(scores["frames"]) == {"frame00", "frame01", "frame02"}
     for cls in ("unknown", "drivable", "anomaly"):
         for key in ("precision", "recall", "iou", "f1"):

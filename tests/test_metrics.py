@@ -31,7 +31,7 @@ def test_json_shape_and_table():
     conf = confusion_matrix(np.array([0, 1, 2]), np.array([0, 1, 2]))
     s = scores_from_confusion(conf)
     js = scores_to_json(s, {"f": s})
-    assert set(js) == {"classes", "mean", "frames"}
+    assert set(js) == {"classes", "mean", "mean_over", "frames"}
     assert set(js["classes"]) == {"unknown", "drivable", "anomaly"}
     assert set(js["classes"]["anomaly"]) == {"precision", "recall", "iou", "f1"}
     assert js["frames"]["f"]["miou"] == 1.0

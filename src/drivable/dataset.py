@@ -32,6 +32,9 @@ __all__ = [
     "example_data_dir",
     "image_size",
     "IMAGE_SUFFIXES",
+    "TEMPORARY_GLOB",
+    "frame_stem",
+    "jsonable",
 ]
 
 IMAGE_SUFFIXES = (".png",)
@@ -52,7 +55,22 @@ class FrameRef:
 
     @property
     def stem(self) -> str:
-        return Path(self.name).stem
+        return frame_stem(self.name)
+
+
+def frame_stem(name: str) -> str:
+    """A frame's name without its image extension (only ``.png`` is an extension:
+    ``cam.v2`` stays ``cam.v2``).
+
+    Examples
+    --------
+    >>> frame_stem("cam.v2.png"), frame_stem("cam.v2"), frame_stem("0001.PNG")
+    ('cam.v2', 'cam.v2', '0001')
+    """
+    for suffix in IMAGE_SUFFIXES:
+        if name.lower().endswith(suffix):
+            return name[: -len(suffix)]
+    return name
 
 
 def _images(folder: Path) -> dict[str, Path]:
@@ -60,12 +78,25 @@ def _images(folder: Path) -> dict[str, Path]:
 
 
 def read_split(data_dir: Path, split: str) -> list[str]:
-    """Frame stems listed in ``data_dir/<split>.txt``."""
+    """Frame stems listed in ``data_dir/<split>.txt``: one exact frame name per
+    line, with or without ``.png``; blank lines and ``#`` comments are skipped,
+    a byte-order mark is dropped, and a name holding a path separator is refused."""
     path = Path(data_dir) / f"{split}.txt"
     if not path.is_file():
         raise DatasetError(f"{path}: split list not found")
-    names = [ln.strip() for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-    return [Path(n).stem for n in names]
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise DatasetError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    stems = []
+    for number, line in enumerate(text.splitlines(), 1):
+        name = line.strip()
+        if not name or name.startswith("#"):
+            continue
+        if "/" in name or "\\" in name or name in (".", ".."):
+            raise DatasetError(f"{path}, line {number}: {name!r} is not a frame name (a name, not a path: frames are looked up in rgb/)")
+        stems.append(frame_stem(name))
+    return stems
 
 
 def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef]:
@@ -92,7 +123,7 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
     labels = _images(label_dir) if label_dir.is_dir() else {}
     if split is not None:
         wanted = read_split(root, split)
-        by_stem = {Path(n).stem: n for n in rgbs}
+        by_stem = {frame_stem(n): n for n in rgbs}
         missing = [s for s in wanted if s not in by_stem]
         if missing:
             raise DatasetError(f"{root / (split + '.txt')}: {len(missing)} listed frames have no rgb/ image, e.g. {missing[0]}")
@@ -177,14 +208,30 @@ def read_label(path: str | Path) -> np.ndarray:
     return image
 
 
+TEMPORARY_GLOB = ".*.tmp"
+"""Names of :func:`write_bytes`' temporary files (what a kill can leave behind)."""
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_FILE_MODE = 0o666 & ~_umask()
+
+
 def write_bytes(path: str | Path, data: bytes) -> None:
-    """Write ``data`` atomically: a temporary file in the same folder, then a rename."""
+    """Write ``data`` atomically: a temporary file in the same folder, then a
+    rename (a killed process leaves the old file or the new one, never part of
+    one); the file gets the mode the user's umask gives a new file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+            os.fchmod(fh.fileno(), _FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -204,18 +251,33 @@ def write_png(path: str | Path, image: np.ndarray, rgb: bool = False, params: li
 
 
 def write_json(path: str | Path, record: dict) -> None:
-    """Write JSON atomically."""
-    write_bytes(Path(path), (json.dumps(record, indent=2, default=_json_default) + "\n").encode())
+    """Write JSON atomically (numpy values and paths as plain JSON, NaN as null)."""
+    write_bytes(Path(path), (json.dumps(jsonable(record), indent=2, allow_nan=False) + "\n").encode())
 
 
-def _json_default(obj: object) -> object:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj)}")
+def jsonable(record: object) -> object:
+    """``record`` as plain JSON values: numpy scalars and arrays, paths and
+    tuples converted, NaN and infinities as None (JSON has no NaN).
+
+    Examples
+    --------
+    >>> jsonable({"a": (1, np.float32(0.5)), "b": float("nan")})
+    {'a': [1, 0.5], 'b': None}
+    """
+    if isinstance(record, dict):
+        return {str(k): jsonable(v) for k, v in record.items()}
+    if isinstance(record, (list, tuple)):
+        return [jsonable(v) for v in record]
+    if isinstance(record, (np.generic, np.ndarray)):
+        return jsonable(record.tolist())
+    if isinstance(record, Path):
+        return str(record)
+    if isinstance(record, float) and not np.isfinite(record):
+        return None
+    if record is None or isinstance(record, (str, int, float, bool)):
+        return record
+    raise TypeError(f"not JSON serialisable: {type(record)}")
+
 
 
 EXAMPLES = "gmrpd-examples"

@@ -6,24 +6,27 @@ Outputs under ``out_dir``:
 ``label/NAME.json``  the frame's record (camera pose, anomalies, status),
 ``label_full/NAME.png``  the label mapped back to the full frame (``full_size``),
 ``vis/NAME.png``     the label overlaid on the RGB image (``vis``),
-``stages/NAME.png``  a figure of every stage, like Fig. 3 (``vis``).
+``stages/NAME.png``  a figure of every stage, like Fig. 3 (``vis``),
+``camera.json`` and ``drivable-run.json`` (the settings: see :mod:`drivable.outputs`).
+
+The JSON record is written last, so it marks a finished frame: a re-run with
+the same settings skips the frames that have one.
 """
 
 from __future__ import annotations
 
-import os
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
-
 
 from .cameras import write_camera_json
 from .dataset import DatasetError, FrameRef, list_frames, read_depth, read_rgb, write_json, write_png
+from .outputs import open_output_dir
 from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeometry
 from .parallel import run_in_workers
 from .sslg import SSLGParams, generate_label, params_for_mode
 
-__all__ = ["LabelJob", "FrameOutcome", "label_frame", "label_frames", "label_dataset"]
+__all__ = ["LabelJob", "FrameOutcome", "label_frame", "label_frames", "label_dataset", "record_path", "job_settings"]
 
 
 @dataclass(frozen=True)
@@ -45,7 +48,8 @@ class LabelJob:
 class FrameOutcome:
     name: str
     status: str
-    """``ok``, ``no_ground_line`` (labelled all unknown) or ``failed`` (nothing written)."""
+    """``ok``, ``no_ground_line`` (labelled all unknown), ``failed`` (nothing
+    written) or ``done`` (complete from an earlier run, skipped)."""
     message: str = ""
     seconds: float = 0.0
 
@@ -70,16 +74,27 @@ def label_frame(ref: FrameRef, job: LabelJob) -> FrameOutcome:
         write_png(out / "label" / ref.name, result.label)
         if job.full_size:
             write_png(out / "label_full" / ref.name, job.geometry.label_to_full(result.label))
-        record = {"name": ref.name, "mode": job.mode, "rgb": str(ref.rgb), "depth": str(ref.depth), **result.summary()}
-        write_json(out / "label" / f"{ref.stem}.json", record)
         if job.vis:
             from .visualize import overlay, stage_figure
 
             write_png(out / "vis" / ref.name, overlay(result.frame.rgb, result.label), rgb=True)
             stage_figure(result, out / "stages" / ref.name, title=f"{ref.name} ({job.mode} mode)")
+        record = {"name": ref.name, "mode": job.mode, "rgb": str(ref.rgb), "depth": str(ref.depth), **result.summary()}
+        write_json(record_path(out, ref), record)  # last: it marks the frame as finished
         return FrameOutcome(ref.name, result.status, result.message, time.perf_counter() - t0)
     except (DatasetError, OSError) as exc:
         return FrameOutcome(ref.name, "failed", str(exc), time.perf_counter() - t0)
+
+
+def record_path(out_dir: Path, ref: FrameRef) -> Path:
+    """The frame's JSON record, written last by :func:`label_frame`."""
+    return Path(out_dir) / "label" / f"{ref.stem}.json"
+
+
+def job_settings(job: LabelJob, data_dir: str | Path) -> dict:
+    """What makes two runs' labels the same: recorded in the output's manifest."""
+    return {"data": str(Path(data_dir).resolve()), "mode": job.mode, "params": asdict(job.resolved_params),
+            "camera": job.camera.as_dict(), "geometry": asdict(job.geometry), "vis": job.vis, "full_size": job.full_size}
 
 
 def _run(args: tuple[FrameRef, LabelJob]) -> FrameOutcome:
@@ -92,11 +107,22 @@ def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress
 
 
 def label_dataset(
-    data_dir: str | Path, job: LabelJob, workers: int = 1, split: str | None = None, progress: bool = True
+    data_dir: str | Path, job: LabelJob, workers: int = 1, split: str | None = None, progress: bool = True,
+    overwrite: bool = False,
 ) -> list[FrameOutcome]:
-    """Label every frame of a GMRPD-layout folder.  Raises :class:`DatasetError`
-    only for a missing or empty folder; per-frame problems are outcomes."""
+    """Label every frame of a GMRPD-layout folder into ``job.out_dir``.
+
+    The output folder is opened with :func:`~drivable.outputs.open_output_dir`:
+    never the data folder or inside it, never a folder of someone else's files;
+    a re-run with the same settings skips finished frames (outcome ``done``),
+    ``overwrite`` relabels every frame.  Raises :class:`DatasetError` for a
+    missing or empty data folder or an unusable output folder; per-frame
+    problems are outcomes."""
     refs = list_frames(data_dir, split)
-    os.makedirs(job.out_dir, exist_ok=True)
+    out = open_output_dir(job.out_dir, "label", job_settings(job, data_dir), inputs=[data_dir], overwrite=overwrite)
     write_camera_json(job.out_dir, job.camera, job.geometry)
-    return label_frames(refs, job, workers, progress)
+    finished = {r.name for r in refs if out.resumed and record_path(job.out_dir, r).is_file()}
+    todo = [r for r in refs if r.name not in finished]
+    done = {name: FrameOutcome(name, "done") for name in finished}
+    fresh = {o.name: o for o in label_frames(todo, job, workers, progress)}
+    return [done.get(r.name) or fresh[r.name] for r in refs]

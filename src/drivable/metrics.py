@@ -1,13 +1,19 @@
 """Confusion-matrix metrics of Table I: per-class precision, recall, IoU and F1, and
-their mean over the three classes (the paper's "All" column).
+their mean over the classes (the paper's "All" column).
 
 Pooled metrics sum the confusion matrices of all frames before dividing, as the
 paper's Table I does; per-frame metrics use each frame's own matrix.
+
+A score whose denominator is zero is undefined, not perfect: the precision of a
+class that is never predicted, the recall of a class absent from the ground
+truth, the IoU of a class absent from both.  It is NaN here, a dash in tables
+and null in JSON, and the mean is taken over the classes where the score is
+defined (:attr:`Scores.mean_over` names them).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -25,6 +31,8 @@ __all__ = [
     "Scores",
     "scores_from_confusion",
     "format_table",
+    "format_score",
+    "mean_note",
     "scores_to_json",
     "FolderEvaluation",
     "evaluate_folders",
@@ -33,7 +41,8 @@ __all__ = [
 def confusion_matrix(pred: np.ndarray, gt: np.ndarray, n_classes: int = N_CLASSES) -> np.ndarray:
     """``C[g, p]``: number of pixels of ground-truth class g predicted as p.
 
-    Pixels whose ground truth is outside ``0..n_classes-1`` are ignored.
+    Pixels whose ground truth is outside ``0..n_classes-1`` (e.g. an ignore
+    value such as 255) are ignored.
 
     Examples
     --------
@@ -50,34 +59,60 @@ def confusion_matrix(pred: np.ndarray, gt: np.ndarray, n_classes: int = N_CLASSE
     return np.bincount(g[ok] * n_classes + p[ok], minlength=n_classes * n_classes).reshape(n_classes, n_classes)
 
 
+SCORE_FIELDS = ("precision", "recall", "iou", "f1")
+
+
 @dataclass(frozen=True)
 class ClassScores:
+    """Scores of one class (NaN where undefined)."""
+
     precision: float
     recall: float
     iou: float
     f1: float
 
-    def as_dict(self) -> dict[str, float]:
-        return {"precision": self.precision, "recall": self.recall, "iou": self.iou, "f1": self.f1}
+    def as_dict(self) -> dict[str, float | None]:
+        """The scores, None where undefined (JSON null)."""
+        return {f: _defined(getattr(self, f)) for f in SCORE_FIELDS}
+
+
+def _defined(v: float) -> float | None:
+    return None if np.isnan(v) else float(v)
 
 
 @dataclass(frozen=True)
 class Scores:
     classes: dict[str, ClassScores]
     mean: ClassScores
+    """Each score's mean over the classes where it is defined."""
+    mean_over: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    """For each score, the classes its mean is taken over."""
 
     @property
     def miou(self) -> float:
         return self.mean.iou
 
+    def undefined(self) -> list[str]:
+        """``"anomaly precision"``... for every undefined class score of the table (precision, recall, IoU)."""
+        return [f"{c} {f}" for c, sc in self.classes.items() for f in SCORE_FIELDS[:3] if np.isnan(getattr(sc, f))]
+
 
 def _ratio(num: float, den: float) -> float:
-    # A class absent from both prediction and ground truth is perfect, not undefined.
-    return float(num / den) if den > 0 else 1.0
+    return float(num / den) if den > 0 else float("nan")
 
 
 def scores_from_confusion(conf: np.ndarray) -> Scores:
-    """Precision TP/(TP+FP), recall TP/(TP+FN), IoU TP/(TP+FP+FN), F1 2PR/(P+R)."""
+    """Precision TP/(TP+FP), recall TP/(TP+FN), IoU TP/(TP+FP+FN), F1 2PR/(P+R);
+    NaN where a denominator is zero, and means over the defined classes.
+
+    Examples
+    --------
+    >>> s = scores_from_confusion(np.array([[5, 1, 0], [1, 5, 0], [2, 0, 0]]))
+    >>> s.classes["anomaly"].precision, s.classes["anomaly"].recall   # never predicted
+    (nan, 0.0)
+    >>> s.mean_over["precision"], s.mean_over["recall"]
+    (('unknown', 'drivable'), ('unknown', 'drivable', 'anomaly'))
+    """
     conf = np.asarray(conf, np.float64)
     tp = np.diag(conf)
     fp = conf.sum(axis=0) - tp
@@ -87,11 +122,11 @@ def scores_from_confusion(conf: np.ndarray) -> Scores:
         p = _ratio(tp[k], tp[k] + fp[k])
         r = _ratio(tp[k], tp[k] + fn[k])
         iou = _ratio(tp[k], tp[k] + fp[k] + fn[k])
-        f1 = 2 * p * r / (p + r) if (p + r) > 0 else 0.0
+        f1 = 2 * p * r / (p + r) if (p + r) > 0 else (float("nan") if np.isnan(p + r) else 0.0)
         classes[name] = ClassScores(p, r, iou, f1)
-    vals = list(classes.values())
-    mean = ClassScores(*(float(np.mean([getattr(v, f) for v in vals])) for f in ("precision", "recall", "iou", "f1")))
-    return Scores(classes, mean)
+    over = {f: tuple(n for n, c in classes.items() if not np.isnan(getattr(c, f))) for f in SCORE_FIELDS}
+    mean = ClassScores(*(float(np.mean([getattr(classes[n], f) for n in over[f]])) if over[f] else float("nan") for f in SCORE_FIELDS))
+    return Scores(classes, mean, over)
 
 
 class ConfusionAccumulator:
@@ -141,6 +176,25 @@ class ConfusionAccumulator:
         return scores_from_confusion(self.total)
 
 
+def format_score(v: float, scale: float = 100.0, fmt: str = "{:.2f}") -> str:
+    """A score for a table: ``-`` where it is undefined.
+
+    Examples
+    --------
+    >>> format_score(0.5), format_score(float("nan"))
+    ('50.00', '-')
+    """
+    return "-" if np.isnan(v) else fmt.format(scale * v)
+
+
+def mean_note(rows: dict[str, Scores]) -> str | None:
+    """A footnote for tables whose means leave out undefined scores, or None."""
+    notes = [f"{name}: {', '.join(s.undefined())}" for name, s in rows.items() if s.undefined()]
+    if not notes:
+        return None
+    return "- undefined (a class never predicted, or absent from the ground truth); All is the mean over the defined classes. " + "; ".join(notes)
+
+
 def format_table(rows: dict[str, Scores], percent: bool = True) -> str:
     """A Table-I-style text table: one row per method, Pre/Rec/IoU per class and All."""
     scale = 100.0 if percent else 1.0
@@ -152,18 +206,20 @@ def format_table(rows: dict[str, Scores], percent: bool = True) -> str:
     lines = [head1, head2, "-" * len(head2)]
     for name, s in rows.items():
         cells = [s.classes[c] for c in CLASS_NAMES] + [s.mean]
-        body = " | ".join(" ".join(fmt.format(scale * v) for v in (c.precision, c.recall, c.iou)) for c in cells)
+        body = " | ".join(" ".join(f"{format_score(v, scale, fmt):>6}" for v in (c.precision, c.recall, c.iou)) for c in cells)
         lines.append(f"{name:<{width}} | {body}")
-    return "\n".join(lines)
+    note = mean_note(rows)
+    return "\n".join(lines + ([note] if note else []))
 
 
 def scores_to_json(pooled: Scores, frames: dict[str, Scores]) -> dict:
-    """The JSON shape of ``drivable evaluate --json``."""
+    """The JSON shape of ``drivable evaluate --json`` (null where a score is undefined)."""
     return {
         "classes": {name: c.as_dict() for name, c in pooled.classes.items()},
         "mean": pooled.mean.as_dict(),
+        "mean_over": {f: list(v) for f, v in pooled.mean_over.items()},
         "frames": {
-            name: {"miou": s.mean.iou, **{f"{c}_iou": s.classes[c].iou for c in CLASS_NAMES}, "mean": s.mean.as_dict()}
+            name: {"miou": _defined(s.mean.iou), **{f"{c}_iou": _defined(s.classes[c].iou) for c in CLASS_NAMES}, "mean": s.mean.as_dict()}
             for name, s in frames.items()
         },
     }

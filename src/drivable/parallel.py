@@ -3,20 +3,51 @@
 Workers start from a fresh interpreter (``forkserver`` where the platform has
 it, else ``spawn``), never by forking a parent that may already run OpenCV or
 progress-bar threads, which can deadlock the children.  Each worker runs
-single-threaded OpenCV: parallelism comes from the processes.  As with any
-such pool, a script calling these functions with several workers must do so
-under ``if __name__ == "__main__":``.
+single-threaded OpenCV: parallelism comes from the processes, and ignores
+Ctrl-C: the parent stops the batch (:class:`Interrupted` says what was
+finished) and ends its workers.  As with any such pool, a script calling
+these functions with several workers must do so under
+``if __name__ == "__main__":``.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 from collections.abc import Callable, Iterable, Iterator
 from typing import TypeVar
 
 import cv2
 
-__all__ = ["init_worker", "imap_in_workers", "run_in_workers"]
+__all__ = ["init_worker", "imap_in_workers", "run_in_workers", "Interrupted", "Terminated", "stop_on_sigterm"]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, like Ctrl-C's KeyboardInterrupt."""
+
+    signum = signal.SIGTERM
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
+def stop_on_sigterm() -> None:
+    """Make SIGTERM stop the program as Ctrl-C does (cleanly, through ``except KeyboardInterrupt``)."""
+    signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+class Interrupted(Exception):
+    """A job stopped by SIGINT or SIGTERM; the message says what was finished."""
+
+    def __init__(self, message: str, signum: int | None = None) -> None:
+        super().__init__(message)
+        self.signum = int(signum or signal.SIGINT)
+
+    @property
+    def exit_status(self) -> int:
+        """130 for SIGINT, 143 for SIGTERM (the shells' 128 + signal)."""
+        return 128 + self.signum
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -24,6 +55,9 @@ R = TypeVar("R")
 
 def init_worker() -> None:
     cv2.setNumThreads(1)
+    if mp.parent_process() is not None:  # a worker: the parent handles Ctrl-C, SIGTERM ends it quietly
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def imap_in_workers(func: Callable[[T], R], tasks: Iterable[T], workers: int) -> Iterator[R]:
@@ -47,8 +81,12 @@ def run_in_workers(func: Callable[[T], R], tasks: Iterable[T], workers: int, des
 
     tasks = list(tasks)
     results: list[R] = []
-    with tqdm(total=len(tasks), desc=desc, unit="frame", disable=not progress) as bar:
-        for r in imap_in_workers(func, tasks, workers):
-            results.append(r)
-            bar.update()
+    try:
+        with tqdm(total=len(tasks), desc=desc, unit="frame", disable=not progress) as bar:
+            for r in imap_in_workers(func, tasks, workers):
+                results.append(r)
+                bar.update()
+    except KeyboardInterrupt as exc:
+        raise Interrupted(f"{desc}: stopped after {len(results)} of {len(tasks)} frames; "
+                          "their outputs are complete, re-run the same command to do the rest", getattr(exc, "signum", None)) from None
     return results

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import html
 
-from .metrics import Scores
+from .metrics import Scores, format_score, mean_note
 
 __all__ = ["score_table", "markdown_to_html"]
 
 
 def score_table(rows: dict[str, Scores], first_column: str = "labels") -> list[str]:
-    """A Markdown table: per-class IoU, mean precision, recall and IoU (in %).
+    """A Markdown table: per-class IoU, mean precision, recall and IoU (in %);
+    ``-`` and a footnote where a score is undefined.
 
     Examples
     --------
@@ -24,13 +25,15 @@ def score_table(rows: dict[str, Scores], first_column: str = "labels") -> list[s
         f"| {first_column} | unknown IoU | drivable IoU | anomaly IoU | mean precision | mean recall | mean IoU |",
         "|---|---|---|---|---|---|---|",
     ]
+    f = lambda v: format_score(v, fmt="{:.1f}")  # noqa: E731
     for name, s in rows.items():
         c = s.classes
         out.append(
-            f"| {name} | {100 * c['unknown'].iou:.1f} | {100 * c['drivable'].iou:.1f} | {100 * c['anomaly'].iou:.1f} "
-            f"| {100 * s.mean.precision:.1f} | {100 * s.mean.recall:.1f} | **{100 * s.miou:.1f}** |"
+            f"| {name} | {f(c['unknown'].iou)} | {f(c['drivable'].iou)} | {f(c['anomaly'].iou)} "
+            f"| {f(s.mean.precision)} | {f(s.mean.recall)} | **{f(s.miou)}** |"
         )
-    return out
+    note = mean_note(rows)
+    return out + (["", note] if note else [])
 
 
 def _table_row(line: str) -> str | None:

@@ -57,6 +57,16 @@ class TrainConfig:
     channels_last: bool = False
     """Channels-last memory format (faster with ``bf16`` on CPUs)."""
 
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        for name in ("width", "lr"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if min(self.data.size) < 8:
+            raise ValueError(f"the network input size must be at least 8x8, got {self.data.size}")
+
     def as_dict(self) -> dict:
         return {**asdict(self), "data": asdict(self.data)}
 

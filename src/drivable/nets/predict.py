@@ -4,9 +4,11 @@ export to ONNX."""
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +16,9 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from ..dataset import DatasetError, list_frames, read_depth, read_rgb, write_png
+from ..dataset import DatasetError, list_frames, read_depth, read_rgb, write_json, write_png
+from ..outputs import open_output_dir
+from ..parallel import Interrupted
 from ..geometry import CameraModel, FrameError, FrameGeometry, check_rgbd
 from .checkpoint import camera_of, frame_inputs, geometry_of, input_tensors, load_checkpoint, meta_camera_record, normalise_rgb
 
@@ -63,20 +67,40 @@ def predict_folder(
     camera: CameraModel | None = None,
     geometry: FrameGeometry | None = None,
     split: str | None = None,
+    overwrite: bool = False,
 ) -> list[tuple[str, str]]:
     """Label every frame of a folder (with ``camera`` and ``geometry``, default the
-    checkpoint's); writes ``label/``, ``camera.json`` (and ``vis/``); returns
-    ``(name, problem)`` for the frames that failed."""
+    checkpoint's); writes ``label/`` (a PNG and, last, a JSON record per frame),
+    ``camera.json`` (and ``vis/``); returns ``(name, problem)`` for the frames
+    that failed.  The output folder is opened with
+    :func:`~drivable.outputs.open_output_dir`: a re-run with the same settings
+    (checkpoint contents included) skips finished frames, ``overwrite`` redoes them."""
     from ..cameras import write_camera_json
-    from ..visualize import overlay
 
     model, meta = load_checkpoint(checkpoint)
     camera, geometry = camera or camera_of(meta), geometry or geometry_of(meta)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    refs = list_frames(data_dir, split)
+    settings = {"data": str(Path(data_dir).resolve()), "checkpoint": str(Path(checkpoint).resolve()),
+                "checkpoint_sha256": _sha256(checkpoint), "camera": camera.as_dict(), "geometry": asdict(geometry), "vis": vis}
+    opened = open_output_dir(out_dir, "predict", settings, inputs=[data_dir, checkpoint], overwrite=overwrite)
+    out = opened.path
     write_camera_json(out, camera, geometry)
-    failed = []
-    for ref in tqdm(list_frames(data_dir, split), desc=f"predicting ({meta['model']})", unit="frame", disable=not progress):
+    todo = [r for r in refs if not (opened.resumed and (out / "label" / f"{r.stem}.json").is_file())]
+    failed: list[tuple[str, str]] = []
+    finished: list[str] = []
+    try:
+        _predict_frames(todo, model, meta, camera, geometry, out, vis, progress, finished, failed)
+    except KeyboardInterrupt as exc:
+        raise Interrupted(f"predicting: stopped after {len(finished)} of {len(todo)} frames; their outputs are complete, "
+                          "re-run the same command to do the rest", getattr(exc, "signum", None)) from None
+    return failed
+
+
+def _predict_frames(todo, model, meta, camera, geometry, out: Path, vis: bool, progress: bool, finished: list, failed: list) -> None:
+    """Predict and write each frame; appends to ``finished`` and ``failed`` as it goes."""
+    from ..visualize import overlay
+
+    for ref in tqdm(todo, desc=f"predicting ({meta['model']})", unit="frame", disable=not progress):
         try:
             if ref.depth is None:
                 raise DatasetError(f"{ref.rgb}: no matching depth image depth_u16/{ref.name}")
@@ -85,35 +109,81 @@ def predict_folder(
             write_png(out / "label" / ref.name, label)
             if vis:
                 write_png(out / "vis" / ref.name, overlay(geometry.area_to_proc(rgb), label), rgb=True)
+            record = {"name": ref.name, "model": f"{meta['model']}:{meta['width']}", "rgb": str(ref.rgb), "depth": str(ref.depth)}
+            write_json(out / "label" / f"{ref.stem}.json", record)  # last: it marks the frame as finished
         except DatasetError as exc:
             failed.append((ref.name, f"{ref.rgb}: {exc}" if str(ref.rgb) not in str(exc) else str(exc)))
         except OSError as exc:
             failed.append((ref.name, str(exc)))
-    return failed
+        finished.append(ref.name)
 
 
-def export_onnx(checkpoint: str | Path, onnx_path: str | Path, opset: int = 17) -> dict:
+def _sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+EXPORT_TOLERANCE = 1e-3
+"""Largest accepted difference between onnxruntime's and PyTorch's logits, relative
+to the largest logit (at least 1)."""
+
+
+def _check_onnx_target(onnx_path: Path, checkpoint: Path, overwrite: bool) -> None:
+    """Refuse to write over the checkpoint, a folder, or a file that is not our own export."""
+    import onnx
+
+    from ..outputs import refuse_inputs
+
+    refuse_inputs(onnx_path, [checkpoint])
+    if onnx_path.is_dir():
+        raise DatasetError(f"{onnx_path}: is a folder; give the ONNX file's name")
+    if not onnx_path.exists():
+        return
+    if not overwrite:
+        raise DatasetError(f"{onnx_path}: exists; --overwrite replaces it (only a model drivable exported)")
+    try:
+        props = {p.key for p in onnx.load(str(onnx_path), load_external_data=False).metadata_props}
+    except Exception:
+        props = set()
+    if "drivable.model" not in props:
+        raise DatasetError(f"{onnx_path}: exists and is not a model drivable exported; it is left as it is, choose another name")
+
+
+def export_onnx(
+    checkpoint: str | Path, onnx_path: str | Path, opset: int = 17, overwrite: bool = False, tolerance: float = EXPORT_TOLERANCE
+) -> dict:
     """Export to ONNX (inputs ``rgb`` and ``depth``, output ``logits``, at the
-    checkpoint's input size) and check onnxruntime's output against PyTorch's.
+    checkpoint's input size) and check onnxruntime's output against PyTorch's
+    on a fixed random frame: above ``tolerance`` (relative to the largest
+    logit) nothing is written and :class:`~drivable.dataset.DatasetError` says
+    by how much they differ.
 
     The model's metadata (``drivable.*`` properties) carries what a runtime needs
     to prepare its inputs: the camera and frame geometry, input size, depth input,
-    RGB normalisation and class names.  The file is written atomically.
+    RGB normalisation and class names.  The file is written atomically, never
+    over the checkpoint or a file that drivable did not export (``overwrite``
+    replaces an earlier export).
 
-    Returns ``{"max_abs_diff", "label_agreement", "seconds"}``.  PyTorch cannot
-    export ``max_unpool2d``; SegNet and FuseNet therefore unpool with an
-    equivalent scatter, which exports as ONNX ``ScatterElements``.  SegNet's
-    graph has no ``depth`` input (it does not use it).
+    Returns ``{"max_abs_diff", "relative_diff", "label_agreement", "seconds"}``.
+    PyTorch cannot export ``max_unpool2d``; SegNet and FuseNet therefore unpool
+    with an equivalent scatter, which exports as ONNX ``ScatterElements``.
+    SegNet's graph has no ``depth`` input (it does not use it).
     """
     import onnx
     import onnxruntime as ort
 
     from ..dataset import write_bytes
 
+    onnx_path, checkpoint = Path(onnx_path), Path(checkpoint)
+    _check_onnx_target(onnx_path, checkpoint, overwrite)
     model, meta = load_checkpoint(checkpoint)
     h, w = meta["input_size"]
-    rgb = torch.randn(1, 3, h, w)
-    depth = torch.rand(1, 1, h, w)
+    g = torch.Generator().manual_seed(0)
+    rgb = torch.randn(1, 3, h, w, generator=g)
+    depth = torch.rand(1, 1, h, w, generator=g)
     t0 = time.perf_counter()
     buf = io.BytesIO()
     torch.onnx.export(model, (rgb, depth), buf, input_names=["rgb", "depth"], output_names=["logits"], opset_version=opset, dynamo=False)
@@ -126,9 +196,17 @@ def export_onnx(checkpoint: str | Path, onnx_path: str | Path, opset: int = 17) 
     got = sess.run(None, {i.name: feeds[i.name] for i in sess.get_inputs()})[0]
     with torch.no_grad():
         want = model(rgb, depth).numpy()
+    diff = float(np.abs(got - want).max())
+    relative = diff / max(1.0, float(np.abs(want).max()))
+    if not relative <= tolerance:
+        raise DatasetError(
+            f"{checkpoint}: onnxruntime's logits differ from PyTorch's by {diff:.3g} ({relative:.3g} of the largest, "
+            f"tolerance {tolerance:g}); {onnx_path} was not written"
+        )
     write_bytes(onnx_path, data)
     return {
-        "max_abs_diff": float(np.abs(got - want).max()),
+        "max_abs_diff": diff,
+        "relative_diff": relative,
         "label_agreement": float((got.argmax(1) == want.argmax(1)).mean()),
         "seconds": time.perf_counter() - t0,
     }

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import csv
 import os
+import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,8 @@ from tqdm import tqdm
 
 from ..cameras import labels_camera
 from ..dataset import DatasetError, read_split
+from ..outputs import open_output_dir, settings_differences
+from ..parallel import Interrupted
 from ..geometry import CameraModel, FrameGeometry
 from ..metrics import ConfusionAccumulator
 from .checkpoint import checkpoint_meta, load_pretrained, read_checkpoint, save_checkpoint
@@ -148,23 +151,74 @@ def _loss_weights(train_ds: RGBDSegmentationDataset, config: TrainConfig, device
     return weights.sqrt() if config.class_weighting == "sqrt_median_frequency" else weights
 
 
+def _run_settings(data_dir, labels, val_labels, config: TrainConfig, train_names, val_names, camera, geometry, init_weights) -> dict:
+    """What a run folder's manifest records: everything but the number of epochs (a resumed run may train longer)."""
+    cfg = config.as_dict()
+    cfg.pop("epochs")
+    where = lambda p: p if p in (None, "manual") else str(Path(p).resolve())  # noqa: E731
+    return {"data": str(Path(data_dir).resolve()), "labels": where(labels), "val_labels": where(val_labels), "config": cfg,
+            "train_names": train_names, "val_names": val_names, "camera": camera.as_dict(), "geometry": asdict(geometry),
+            "init_weights": where(init_weights)}
+
+
+def _open_run_dir(out: Path, settings: dict, inputs: list, resume: bool, overwrite: bool) -> None:
+    """Refuse a run folder that cannot be used as asked (see :func:`train`)."""
+    if resume and overwrite:
+        raise DatasetError("--resume continues a run and --overwrite starts it over: give one of them")
+    inputs = [p for p in inputs if p not in (None, "manual")]
+    has_run = (out / "last.pt").is_file()
+    if resume and not has_run:
+        raise DatasetError(f"{out}: --resume, but there is no last.pt to continue from")
+    if has_run and not resume and not overwrite:
+        raise DatasetError(f"{out}: holds a training run (last.pt); --resume continues it, --overwrite starts it over")
+    open_output_dir(out, "train", settings, inputs, overwrite=overwrite)
+    if overwrite:
+        for name in ("last.pt", "best.pt", "log.csv"):
+            (out / name).unlink(missing_ok=True)
+
+
 def _resume(state: _State, path: Path, config: TrainConfig, device: torch.device) -> None:
     """Continue from ``path``: weights, optimiser, progress and the dropout RNG."""
     ck = read_checkpoint(path, device)
-    saved = config_from_dict(ck.get("config", {}))
+    try:
+        saved = config_from_dict(ck.get("config", {}))
+    except (TypeError, ValueError) as exc:
+        raise DatasetError(f"{path}: its training settings cannot be read ({exc})") from None
     if replace(saved, epochs=config.epochs) != config:
         mine, theirs = config.as_dict(), saved.as_dict()
-        diff = [k for k in mine if k != "epochs" and mine[k] != theirs.get(k)]
-        raise DatasetError(f"{path}: was trained with other settings ({', '.join(diff)}); use another --out or the same settings")
-    state.model.load_state_dict(ck["state_dict"])
-    state.opt.load_state_dict(ck["optimizer"])
-    state.start, state.best, state.best_epoch = ck["epoch"] + 1, ck["best_miou"], ck["best_epoch"]
-    state.history = list(ck["history"])
-    torch.set_rng_state(ck["torch_rng"])
+        mine.pop("epochs"), theirs.pop("epochs")
+        raise DatasetError(f"{path}: was trained with other settings ({'; '.join(settings_differences(theirs, mine))}); "
+                           "use the same settings to continue it, or another --out")
+    try:
+        state.model.load_state_dict(ck["state_dict"])
+        state.opt.load_state_dict(ck["optimizer"])
+        state.start, state.best, state.best_epoch = int(ck["epoch"]) + 1, float(ck["best_miou"]), int(ck["best_epoch"])
+        state.history = list(ck["history"])
+        torch.set_rng_state(ck["torch_rng"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        raise DatasetError(f"{path}: not a checkpoint of this run ({exc.__class__.__name__}: {str(exc)[:200]})") from None
+
+
+SLOW_RUN_S = 1800.0
+"""A run estimated to take longer than this gets a note on how to shorten it."""
+QUICK_CPU_RECIPE = "--model fastrgbd --width 0.5 --size 120 160 --epochs 30 --bf16 --channels-last"
+
+
+def _estimate_note(config: TrainConfig, seconds_per_batch: float, batches: int, epochs_left: int) -> str | None:
+    """After the first steps: the run's expected length, and how to shorten it when it is long."""
+    total = seconds_per_batch * batches * epochs_left * 1.15  # validation costs about 15 % more
+    if total < SLOW_RUN_S:
+        return None
+    hours = total / 3600.0
+    return (f"note: at this pace the {epochs_left} epochs left take about {hours:.1f} h "
+            f"({config.model}, width {config.width}, {config.data.size[0]}x{config.data.size[1]}); "
+            f"Ctrl-C stops (finished epochs are kept) and --resume continues. "
+            f"A run of minutes on a CPU: {QUICK_CPU_RECIPE}")
 
 
 def _train_epoch(net, ds, state: _State, config: TrainConfig, epoch: int, weights, device, show: bool) -> float:
-    """One epoch of SGD; returns the mean loss."""
+    """One epoch of SGD; returns the mean loss.  In a run's first epoch, after
+    three steps, a long run's estimated length is printed (when ``show``)."""
     rank, world = _distributed()
     for group in state.opt.param_groups:
         group["lr"] = learning_rate(config, epoch)
@@ -172,7 +226,9 @@ def _train_epoch(net, ds, state: _State, config: TrainConfig, epoch: int, weight
     net.train()
     order = _epoch_order(len(ds), config.seed, epoch, rank, world)
     total, steps = 0.0, 0
-    bar = tqdm(_batches(order, config.batch_size, training=True), desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not show, leave=False)
+    batches = _batches(order, config.batch_size, training=True)
+    bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not show, leave=False)
+    t0 = time.perf_counter()
     for idx in bar:
         rgb, depth, label = _collate(ds, idx, device)
         if config.channels_last:
@@ -186,6 +242,10 @@ def _train_epoch(net, ds, state: _State, config: TrainConfig, epoch: int, weight
         total += float(loss.detach())
         steps += 1
         bar.set_postfix(loss=f"{total / steps:.4f}")
+        if show and epoch == state.start and steps == min(3, len(batches)):
+            note = _estimate_note(config, (time.perf_counter() - t0) / steps, len(batches), config.epochs - epoch)
+            if note:
+                tqdm.write(note, file=sys.stderr)
     bar.close()
     return total / max(steps, 1)
 
@@ -215,6 +275,17 @@ def _fit_epoch(net, train_ds, val_ds, state: _State, config: TrainConfig, epoch:
     if scores.miou > state.best:
         state.best, state.best_epoch = scores.miou, epoch + 1
     return row
+
+
+def _epochs(net, train_ds, val_ds, state: _State, config: TrainConfig, weights, device, out: Path, meta: dict, tb, show: bool, stop) -> None:
+    """The epochs from ``state.start``, each recorded (rank 0) before the next begins, until ``stop(epoch)``."""
+    rank, _ = _distributed()
+    for epoch in range(state.start, config.epochs):
+        row = _fit_epoch(net, train_ds, val_ds, state, config, epoch, weights, device, show)
+        if rank == 0:
+            _record_epoch(out, state, meta, row, epoch, tb)
+        if stop(epoch):
+            break
 
 
 def _tensorboard(out: Path):
@@ -266,47 +337,47 @@ def train(
     camera: CameraModel | None = None,
     geometry: FrameGeometry | None = None,
     init_weights: str | Path | None = None,
+    overwrite: bool = False,
 ) -> TrainResult:
-    """Train ``config.model`` on ``data_dir`` with ``labels`` (``"manual"`` or a
-    label-generator output folder); validate with ``val_labels`` (default: the
-    same source).  The splits are ``train.txt`` and ``val.txt`` of the data
-    folder (or ``train_names`` / ``val_names``; without any, every frame serves
-    both).  Writes ``out_dir/last.pt``, ``best.pt``, ``log.csv``.
+    """Train ``config.model`` on ``data_dir`` with ``labels`` (``"manual"`` or a label
+    generator's output folder), validate with ``val_labels`` (default: the same);
+    splits from ``train.txt``/``val.txt`` or ``train_names``/``val_names`` (else
+    every frame serves both).  Writes ``out_dir/last.pt``, ``best.pt``, ``log.csv``.
 
-    ``camera`` and ``geometry`` are the data's (default: the labels folder's
-    ``camera.json``, else the data folder's camera, else GMRPD's D415 sized to
-    the frames: :func:`~drivable.cameras.labels_camera`); they go into the checkpoint.
-    ``init_weights`` copies matching tensors of a local weights file
-    (:func:`~drivable.nets.checkpoint.load_pretrained`) before training.
-    ``stop_after_epoch`` ends the run early (as an interruption would);
-    ``time_budget_s`` ends it after the first epoch that exceeds the budget."""
+    ``camera``/``geometry`` (default :func:`~drivable.cameras.labels_camera`) go
+    into the checkpoint; ``init_weights``: :func:`~drivable.nets.checkpoint.load_pretrained`.
+    The run folder (:func:`~drivable.outputs.open_output_dir`) holding a run is
+    continued with ``resume`` (same settings; more epochs allowed), started over
+    with ``overwrite``, refused otherwise.  ``stop_after_epoch`` ends the run early
+    (as an interruption would), ``time_budget_s`` after the epoch exceeding it."""
     t_start = time.perf_counter()
     rank, world = _distributed()
     device = _device()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    camera, geometry = _data_camera(data_dir, labels, camera, geometry)
+    if rank == 0:
+        settings = _run_settings(data_dir, labels, val_labels, config, train_names, val_names, camera, geometry, init_weights)
+        _open_run_dir(out, settings, [data_dir, labels, val_labels, init_weights], resume, overwrite)
     torch.manual_seed(config.seed)
     np.random.seed(config.seed % 2**32)
-    camera, geometry = _data_camera(data_dir, labels, camera, geometry)
     train_ds, val_ds = _datasets(data_dir, labels, val_labels, config, train_names, val_names, camera, geometry)
 
     state, net = _build(config, device, world, init_weights)
     weights = _loss_weights(train_ds, config, device)
-    if resume and (out / "last.pt").is_file():
+    if resume:
         _resume(state, out / "last.pt", config, device)
     meta = checkpoint_meta(config, camera, geometry)
     tb = _tensorboard(out) if rank == 0 else None
 
-    for epoch in range(state.start, config.epochs):
-        row = _fit_epoch(net, train_ds, val_ds, state, config, epoch, weights, device, progress and rank == 0)
-        if rank == 0:
-            _record_epoch(out, state, meta, row, epoch, tb)
-        if stop_after_epoch is not None and epoch + 1 >= stop_after_epoch:
-            break
-        if time_budget_s is not None and time.perf_counter() - t_start > time_budget_s:
-            break
-    if tb is not None:
-        tb.close()
-    if world > 1:
-        dist.barrier()
+    def stop(epoch: int) -> bool:
+        return epoch + 1 >= (stop_after_epoch or config.epochs) or time.perf_counter() - t_start > (time_budget_s or float("inf"))
+
+    try:
+        _epochs(net, train_ds, val_ds, state, config, weights, device, out, meta, tb, progress and rank == 0, stop)
+    except KeyboardInterrupt as exc:
+        raise Interrupted(f"training stopped in epoch {len(state.history) + 1} of {config.epochs}; the {len(state.history)} "
+                          f"finished epochs are in {out / 'last.pt'} (best validation mIoU {state.best:.4f}); --resume continues",
+                          getattr(exc, "signum", None)) from None
+    tb is not None and tb.close()
+    world > 1 and dist.barrier()
     return TrainResult(state.best, state.best_epoch, out / "last.pt", out / "best.pt", state.history)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 
 import cv2
 
 from ..cameras import write_camera_json
-from ..dataset import write_json, write_png
+from ..dataset import write_bytes, write_json, write_png
+from ..outputs import open_output_dir
 from ..parallel import run_in_workers
 from .render import SynthConfig, render_frame
 from .scene import sample_scene
@@ -30,8 +32,12 @@ def _write_frame(args: tuple[int, int, Path, SynthConfig]) -> str:
     write_png(out / "depth_u16" / name, frame["depth_mm"], params=_FAST_PNG_DEPTH)
     write_png(out / "depth_u8" / name, frame["depth_u8"], params=_FAST_PNG_DEPTH)
     write_png(out / "label" / name, frame["label"], params=_FAST_PNG_DEPTH)
-    write_json(out / "scene" / f"synth{index:05d}.json", {"name": name, **frame["record"]})
+    write_json(_record_path(out, index), {"name": name, **frame["record"]})  # last: it marks the frame as finished
     return name
+
+
+def _record_path(out: Path, index: int) -> Path:
+    return out / "scene" / f"synth{index:05d}.json"
 
 
 def generate_dataset(
@@ -42,19 +48,25 @@ def generate_dataset(
     config: SynthConfig = SynthConfig(),
     progress: bool = True,
     splits: tuple[float, float, float] = (0.7, 0.15, 0.15),
+    overwrite: bool = False,
 ) -> list[str]:
     """Render ``n`` frames into ``out_dir`` in the GMRPD layout with split lists.
 
     Frame ``i`` uses the scene of seed ``seed * 1_000_003 + i``, so a dataset is
-    identical for the same seed whatever the number of workers.
+    identical for the same seed whatever the number of workers.  The folder is
+    opened with :func:`~drivable.outputs.open_output_dir`: a folder of other
+    files (a real dataset) is refused; a re-run with the same settings renders
+    only the frames an interrupted run did not finish (``overwrite``: all).
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    settings = {"n": n, "seed": seed, "splits": splits, "config": asdict(config)}
+    opened = open_output_dir(out, "synth", settings, overwrite=overwrite)
     write_camera_json(out, config.camera, config.frame_geometry)
-    tasks = [(i, seed * 1_000_003 + i, out, config) for i in range(n)]
-    names = run_in_workers(_write_frame, tasks, workers, "synthesising", progress)
+    tasks = [(i, seed * 1_000_003 + i, out, config) for i in range(n) if not (opened.resumed and _record_path(out, i).is_file())]
+    run_in_workers(_write_frame, tasks, workers, "synthesising", progress)
+    names = [f"synth{i:05d}.png" for i in range(n)]
     n_train = int(round(splits[0] * n))
     n_val = int(round(splits[1] * n))
     for split, part in (("train", names[:n_train]), ("val", names[n_train : n_train + n_val]), ("test", names[n_train + n_val :])):
-        (out / f"{split}.txt").write_text("".join(Path(p).stem + "\n" for p in part))
+        write_bytes(out / f"{split}.txt", "".join(Path(p).stem + "\n" for p in part).encode())
     return names
