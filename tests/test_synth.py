@@ -87,7 +87,7 @@ def test_demo_end_to_end(tmp_path):
     from drivable.demo import DemoSettings, run_demo
 
     out = tmp_path / "demo"
-    report = run_demo(out, DemoSettings(n=4, workers=1, train_seconds=2), real_dir=None, progress=False)
+    report = run_demo(out, DemoSettings(n=4, workers=1, train_epochs=3), real_dir=None, progress=False)
     assert not report.problems
     text = report.path.read_text()
     assert "reference mode" in text and "default mode" in text
@@ -119,7 +119,7 @@ def test_demo_exits_non_zero_when_a_frame_fails(tmp_path, monkeypatch, capsys):
 
     flaky.calls = 0
     monkeypatch.setattr(drivable.labelling, "generate_label", flaky)
-    code = main(["demo", "--out", str(tmp_path / "demo"), "--n", "3", "--workers", "1", "--no-real", "--quiet", "--train-seconds", "0"])
+    code = main(["demo", "--out", str(tmp_path / "demo"), "--n", "3", "--workers", "1", "--no-real", "--quiet", "--train-epochs", "0"])
     assert code == 1
     assert "injected failure" in capsys.readouterr().err
     assert "Frames that failed" in (tmp_path / "demo" / "report.md").read_text()

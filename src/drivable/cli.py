@@ -11,7 +11,10 @@
 
 ``drivable COMMAND --help`` lists every option with its default.  Exit status:
 0 when every frame was processed, 1 when any frame failed (the others are
-still written), 2 for unusable arguments, folders or files.
+still written), 2 for unusable arguments, folders or files (one line naming
+the file and the problem), 3 for an internal error (a bug: its traceback is
+printed), 130 / 143 when stopped by Ctrl-C / SIGTERM (finished outputs are
+kept; the same command continues).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import argparse
 import os
 import sys
 import time
+import traceback
 from dataclasses import replace
 from pathlib import Path
 from typing import get_args
@@ -27,7 +31,8 @@ from typing import get_args
 from . import __version__
 from .dataset import DatasetError, write_json
 from .cameras import CAMERAS
-from .nets.config import ClassWeighting, DataConfig, DepthInput, LRSchedule, TrainConfig
+from .parallel import Interrupted, stop_on_sigterm
+from .nets.config import EXPORT_TOLERANCE, ClassWeighting, DataConfig, DepthInput, LRSchedule, TrainConfig
 from .sslg import MODES
 
 __all__ = ["main", "build_parser"]
@@ -35,6 +40,14 @@ __all__ = ["main", "build_parser"]
 
 class UsageError(Exception):
     """Arguments that cannot be used (exit status 2)."""
+
+
+def _command(sub, name: str, help: str) -> argparse.ArgumentParser:
+    """A subcommand whose ``--help`` shows every option's default."""
+    return sub.add_parser(name, help=help, description=help, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+
+
+OVERWRITE_HELP = "redo the outputs of an earlier run in --out with these settings (never allowed over files drivable did not write)"
 
 
 def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folder's camera.json / camera.yaml, else GMRPD's Intel RealSense D415") -> None:
@@ -136,7 +149,7 @@ def _train_config(args: argparse.Namespace, model: str = TrainConfig.model) -> T
 
 
 def _parser_label(sub) -> None:
-    p = sub.add_parser("label", help="label a GMRPD-layout folder with the self-supervised label generator")
+    p = _command(sub, "label", help="label a GMRPD-layout folder with the self-supervised label generator")
     p.add_argument("data_dir", type=Path, help="folder with rgb/ and depth_u16/ (GMRPD layout)")
     p.add_argument("--out", type=Path, required=True, help="output folder (label/, and vis/ + stages/ with --vis)")
     p.add_argument("--mode", choices=sorted(MODES), default="default", help="label generator preset (%(default)s)")
@@ -144,6 +157,7 @@ def _parser_label(sub) -> None:
     p.add_argument("--vis", action="store_true", help="also write overlays (vis/) and a figure of the stages (stages/)")
     p.add_argument("--full-size", action="store_true", help="also write labels mapped back to the full frame (label_full/)")
     p.add_argument("--split", choices=["train", "val", "test"], default=None, help="label only the frames of this split list")
+    p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_camera_flags(p)
 
@@ -153,7 +167,7 @@ def _parser_synth_demo(sub) -> None:
     from .synth import SynthConfig
     from .synth.scene import MOUNTS
 
-    p = sub.add_parser("synth", help="render synthetic RGB-D frames with exact labels (GMRPD layout)")
+    p = _command(sub, "synth", help="render synthetic RGB-D frames with exact labels (GMRPD layout)")
     p.add_argument("--n", type=int, required=True, help="number of frames")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--seed", type=int, default=0, help="dataset seed; the same seed gives identical files (%(default)s)")
@@ -169,9 +183,10 @@ def _parser_synth_demo(sub) -> None:
     g.add_argument("--roll", type=float, nargs=2, default=None, metavar=("LO", "HI"), help="roll range in degrees")
     g.add_argument("--boundaries", action="store_true",
                    help="add hedges, bushes, skirting boards, door frames and glossy floors (what bounds a walkway)")
+    p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    p = sub.add_parser("demo", help="the built-in demo: synthesise, label, evaluate, report (no dataset needed)")
+    p = _command(sub, "demo", help="the built-in demo: synthesise, label, evaluate, report (no dataset needed)")
     p.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (%(default)s)")
     demo = DemoSettings()
     p.add_argument("--n", type=int, default=demo.n, help="synthetic frames (%(default)s)")
@@ -179,12 +194,12 @@ def _parser_synth_demo(sub) -> None:
     p.add_argument("--workers", type=int, default=demo.workers, help="worker processes (%(default)s)")
     p.add_argument("--real", type=Path, default=None, help="also label and score a GMRPD folder with hand labels (default: the example frames in ../shared/data when present)")
     p.add_argument("--no-real", action="store_true", help="do not look for the real example frames")
-    p.add_argument("--train-seconds", type=float, default=demo.train_seconds, help="train the small network this long (0: no network; %(default)s)")
+    p.add_argument("--train-epochs", type=int, default=demo.train_epochs, help="epochs of the small network (0: no network; %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def _parser_nets(sub) -> None:
-    p = sub.add_parser("train", help="train a segmentation network on self-supervised or manual labels")
+    p = _command(sub, "train", help="train a segmentation network on self-supervised or manual labels")
     p.add_argument("data_dir", type=Path, help="GMRPD-layout folder (train.txt / val.txt pick the splits when present)")
     p.add_argument("--labels", default="manual", help="'manual' (DATA_DIR/label) or a 'drivable label' output folder (default: %(default)s)")
     p.add_argument("--val-labels", default=None, help="labels to choose the best epoch with (default: the same as --labels)")
@@ -192,19 +207,21 @@ def _parser_nets(sub) -> None:
     p.add_argument("--model", default=TrainConfig.model, help="fusenet, rtfnet50, rtfnet152, dacnn, segnet, fastrgbd (%(default)s)")
     p.add_argument("--init-weights", type=Path, default=None, help="start from the matching tensors of a local weights file (nothing is downloaded)")
     _add_training_options(p)
-    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--resume", action="store_true", help="continue the run in OUT from its last.pt (same settings; --epochs may grow)")
+    p.add_argument("--overwrite", action="store_true", help="start the run in OUT over")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
 
-    p = sub.add_parser("predict", help="label frames with a trained network (same format as 'drivable label')")
+    p = _command(sub, "predict", help="label frames with a trained network (same format as 'drivable label')")
     p.add_argument("data_dir", type=Path)
     p.add_argument("--checkpoint", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--vis", action="store_true", help="also write overlays (vis/)")
     p.add_argument("--split", choices=["train", "val", "test"], default=None, help="predict only the frames of this split list")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_camera_flags(p, "the data folder's camera.json / camera.yaml, else the checkpoint's camera")
 
-    p = sub.add_parser("experiment", help="the paper's Table I: networks trained on SSLG and on manual labels")
+    p = _command(sub, "experiment", help="the paper's Table I: networks trained on SSLG and on manual labels")
     p.add_argument("data_dir", type=Path, help="GMRPD-layout folder with hand labels (train/val/test lists, or split 60/20/20)")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--models", default="fusenet,rtfnet50,dacnn,segnet",
@@ -212,14 +229,18 @@ def _parser_nets(sub) -> None:
     p.add_argument("--labels", default="sslg,manual",
                    help="comma-separated label sources: manual, sslg (the --sslg-mode labels), sslg-MODE (%(default)s)")
     p.add_argument("--sslg-mode", default="default", choices=sorted(MODES), help="label generator preset of 'sslg' (%(default)s)")
-    p.add_argument("--resume", action="store_true", help="continue interrupted trainings in OUT and skip finished ones")
+    p.add_argument("--resume", action="store_true", help="continue the experiment in OUT: interrupted trainings go on, finished ones are kept")
+    p.add_argument("--overwrite", action="store_true", help="redo the experiment in OUT from the start")
     _add_training_options(p)
     p.add_argument("--workers", type=int, default=1, help="processes for the label generator")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
 
-    p = sub.add_parser("export", help="export a checkpoint to ONNX and check it against PyTorch")
-    p.add_argument("checkpoint", type=Path)
-    p.add_argument("onnx", type=Path)
+    p = _command(sub, "export", help="export a checkpoint to ONNX and check it against PyTorch")
+    p.add_argument("checkpoint", type=Path, help="a checkpoint of 'drivable train' (best.pt, last.pt)")
+    p.add_argument("onnx", type=Path, help="the ONNX file to write")
+    p.add_argument("--tolerance", type=float, default=EXPORT_TOLERANCE,
+                   help="largest accepted onnxruntime-PyTorch difference of the logits, relative to the largest logit")
+    p.add_argument("--overwrite", action="store_true", help="replace an ONNX file drivable exported earlier")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -234,11 +255,15 @@ def build_parser() -> argparse.ArgumentParser:
     _parser_label(sub)
     _parser_synth_demo(sub)
     _parser_nets(sub)
-    p = sub.add_parser("evaluate", help="score predicted labels against hand labels (Table I)")
+    p = _command(sub, "evaluate", help="score predicted labels against hand labels (Table I)")
     p.add_argument("pred_dir", type=Path, help="folder of predicted label PNGs (or an output folder holding label/)")
     p.add_argument("gt_dir", type=Path, help="folder of ground-truth label PNGs (or a dataset folder holding label/)")
     p.add_argument("--json", type=Path, default=None, help="also write the scores as JSON")
     p.add_argument("--name", default=None, help="row name in the table (default: the prediction folder's name)")
+    p.add_argument("--split", choices=["train", "val", "test"], default=None,
+                   help="score only the frames of this split list of the ground truth's dataset folder")
+    p.add_argument("--ignore-index", type=int, default=None, metavar="VALUE",
+                   help="ground-truth pixels of this value are left out (e.g. 255)")
     return parser
 
 
@@ -269,28 +294,50 @@ def _cmd_label(args: argparse.Namespace) -> int:
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size)
     t0 = time.perf_counter()
-    outcomes = label_dataset(args.data_dir, job, args.workers, args.split, progress=not args.quiet)
+    outcomes = label_dataset(args.data_dir, job, args.workers, args.split, progress=not args.quiet, overwrite=args.overwrite)
     elapsed = time.perf_counter() - t0
     failed = [o for o in outcomes if o.failed]
     no_ground = [o for o in outcomes if o.status == "no_ground_line"]
+    done = [o for o in outcomes if o.status == "done"]
     for o in no_ground:
         print(f"warning: {o.name}: {o.message}", file=sys.stderr)
     for o in failed:
         print(f"FAILED {o.name}: {o.message}", file=sys.stderr)
-    ok = len(outcomes) - len(failed)
+    n_new = len(outcomes) - len(done)
     print(
-        f"{len(outcomes)} frames in {elapsed:.1f} s ({len(outcomes) / max(elapsed, 1e-9):.1f} frames/s, "
-        f"{args.workers} worker{'s' if args.workers > 1 else ''}): {ok} labelled "
+        f"{n_new} frames in {elapsed:.1f} s ({n_new / max(elapsed, 1e-9):.1f} frames/s, "
+        f"{args.workers} worker{'s' if args.workers > 1 else ''}): {n_new - len(failed)} labelled "
         f"({len(no_ground)} without a ground line, labelled all unknown), {len(failed)} failed"
+        + (f"; {len(done)} finished by an earlier run were kept (--overwrite redoes them)" if done else "")
     )
     print(f"labels in {args.out / 'label'}" + (f", figures in {args.out / 'vis'} and {args.out / 'stages'}" if args.vis else ""))
     return 1 if failed else 0
 
 
+def _check_scores_file(path: Path, gt_dir: Path) -> None:
+    """``evaluate --json``: a file, not inside the hand labels, and not over a file of someone else's."""
+    import json
+
+    from .outputs import refuse_inputs
+
+    if path.is_dir():
+        raise UsageError(f"{path}: --json is a folder; give the name of the JSON file to write")
+    refuse_inputs(path, [gt_dir])
+    if path.exists():
+        try:
+            ours = set(json.loads(path.read_text(encoding="utf-8"))) >= {"classes", "mean", "frames"}
+        except (OSError, ValueError, TypeError):
+            ours = False
+        if not ours:
+            raise UsageError(f"{path}: exists and is not a scores file of 'drivable evaluate'; it is left as it is, choose another name")
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .metrics import evaluate_folders, format_table, scores_to_json
 
-    ev = evaluate_folders(args.pred_dir, args.gt_dir)
+    if args.json is not None:
+        _check_scores_file(args.json, args.gt_dir)
+    ev = evaluate_folders(args.pred_dir, args.gt_dir, split=args.split, ignore_index=args.ignore_index)
     name = args.name or (args.pred_dir.parent.name if args.pred_dir.name == "label" else args.pred_dir.name) or "prediction"
     print(f"{len(ev.frames)} frames, pooled confusion matrix (as Table I), values in %:")
     print(format_table({name: ev.pooled}))
@@ -319,7 +366,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
           f"height {ranges.height_m[0]}-{ranges.height_m[1]} m, pitch {ranges.pitch_deg[0]}-{ranges.pitch_deg[1]} deg, "
           f"roll {ranges.roll_deg[0]}-{ranges.roll_deg[1]} deg; drivable out to {ranges.label_range_m:.2f} m")
     t0 = time.perf_counter()
-    generate_dataset(args.out, args.n, args.seed, args.workers, config, progress=not args.quiet)
+    generate_dataset(args.out, args.n, args.seed, args.workers, config, progress=not args.quiet, overwrite=args.overwrite)
     dt = time.perf_counter() - t0
     print(f"{args.n} frames in {dt:.1f} s ({args.n / dt:.1f} frames/s with {args.workers} worker(s)) in {args.out}")
     return 0
@@ -330,8 +377,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import DemoSettings, run_demo
 
     _at_least_one(n=args.n, workers=args.workers)
+    if args.train_epochs < 0:
+        raise UsageError("--train-epochs must be 0 (no network) or more")
     real = None if args.no_real else (args.real or example_data_dir())
-    settings = DemoSettings(n=args.n, seed=args.seed, workers=args.workers, train_seconds=args.train_seconds)
+    settings = DemoSettings(n=args.n, seed=args.seed, workers=args.workers, train_epochs=args.train_epochs)
     report = run_demo(args.out, settings, real_dir=real, progress=not args.quiet)
     for p in report.problems:
         print(f"FAILED {p}", file=sys.stderr)
@@ -344,7 +393,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     cfg = _train_config(args, model=args.model)
     result = train(args.data_dir, args.labels, args.out, cfg, val_labels=args.val_labels, resume=args.resume,
-                   progress=not args.quiet, init_weights=args.init_weights)
+                   progress=not args.quiet, init_weights=args.init_weights, overwrite=args.overwrite)
     if int(os.environ.get("RANK", "0")) == 0:
         print(f"best validation mIoU {result.best_miou:.4f} at epoch {result.best_epoch}; checkpoints in {args.out}")
     return 0
@@ -360,7 +409,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
         camera, geometry = choice.camera, choice.geometry
         print(f"camera: {camera.name} ({choice.source})")
     failed = predict_folder(args.checkpoint, args.data_dir, args.out, args.vis, progress=not args.quiet,
-                            camera=camera, geometry=geometry, split=args.split)
+                            camera=camera, geometry=geometry, split=args.split, overwrite=args.overwrite)
     for name, msg in failed:
         print(f"FAILED {name}: {msg}", file=sys.stderr)
     print(f"labels in {args.out / 'label'}; {len(failed)} failed")
@@ -372,7 +421,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from .nets.experiment import run_experiment
 
     rows = run_experiment(args.data_dir, args.out, args.models.split(","), args.labels.split(","), _train_config(args),
-                          args.sslg_mode, args.workers, progress=not args.quiet, resume=args.resume)
+                          args.sslg_mode, args.workers, progress=not args.quiet, resume=args.resume, overwrite=args.overwrite)
     print(format_table(rows))
     print(f"table and JSON in {args.out}")
     return 0
@@ -381,7 +430,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     from .nets.predict import export_onnx
 
-    report = export_onnx(args.checkpoint, args.onnx)
+    report = export_onnx(args.checkpoint, args.onnx, overwrite=args.overwrite, tolerance=args.tolerance)
     print(
         f"{args.onnx}: onnxruntime vs PyTorch max |diff| {report['max_abs_diff']:.2e}, "
         f"labels agree on {100 * report['label_agreement']:.2f} % of pixels"
@@ -401,18 +450,45 @@ HANDLERS = {
 }
 
 
+def _os_error(exc: OSError) -> str:
+    where = exc.filename if exc.filename is not None else "a file"
+    return f"{where}: {exc.strerror or exc}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns the exit status (see the module's docstring)."""
     args = build_parser().parse_args(argv)
     try:
+        stop_on_sigterm()
         return HANDLERS[args.command](args)
+    except Interrupted as exc:
+        print(f"\nstopped: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt as exc:
+        print("\nstopped: nothing is half-written (every output is written whole or not at all); "
+              "the same command continues", file=sys.stderr)
+        return 128 + int(getattr(exc, "signum", 2))
+    except BrokenPipeError:  # the reader of our output went away (e.g. | head)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except ModuleNotFoundError as exc:
         if exc.name not in ("torch", "onnx", "onnxruntime"):
-            raise
+            return _bug(args.command)
         print(f"error: '{args.command}' needs {exc.name}: pip install -e '.[nets]'", file=sys.stderr)
     except (DatasetError, UsageError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+    except OSError as exc:  # permissions, a full disk, a path that is a file...
+        print(f"error: {_os_error(exc)}", file=sys.stderr)
+    except Exception:
+        return _bug(args.command)
     return 2
+
+
+def _bug(command: str) -> int:
+    traceback.print_exc()
+    print(f"drivable {__version__}: internal error in '{command}' (a bug in drivable, not a problem of your input); "
+          "please report it with the traceback above", file=sys.stderr)
+    return 3
 
 
 if __name__ == "__main__":  # pragma: no cover

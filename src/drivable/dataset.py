@@ -192,8 +192,9 @@ def read_depth(path: str | Path) -> np.ndarray:
     return image
 
 
-def read_label(path: str | Path) -> np.ndarray:
-    """A label map as HxW uint8 with values 0 (unknown), 1 (drivable), 2 (anomaly)."""
+def read_label(path: str | Path, ignore_index: int | None = None) -> np.ndarray:
+    """A label map as HxW uint8 with values 0 (unknown), 1 (drivable), 2 (anomaly)
+    (and ``ignore_index``, when given, for pixels to leave out)."""
     path = Path(path)
     image = _imread(path)
     if image.ndim == 3:
@@ -202,9 +203,11 @@ def read_label(path: str | Path) -> np.ndarray:
         image = image[..., 0]
     if image.dtype != np.uint8:
         raise DatasetError(f"{path}: label must be uint8, got {image.dtype}")
-    bad = np.setdiff1d(np.unique(image), [0, 1, 2])
+    allowed = [0, 1, 2] + ([] if ignore_index is None else [ignore_index])
+    bad = np.setdiff1d(np.unique(image), allowed)
     if bad.size:
-        raise DatasetError(f"{path}: label holds values {bad.tolist()} outside 0 (unknown), 1 (drivable), 2 (anomaly)")
+        hint = "" if ignore_index is not None else " (--ignore-index VALUE leaves a value out of the scores)"
+        raise DatasetError(f"{path}: label holds values {bad.tolist()} outside 0 (unknown), 1 (drivable), 2 (anomaly){hint}")
     return image
 
 

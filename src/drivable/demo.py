@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +20,7 @@ import numpy as np
 from .dataset import list_frames, read_depth, read_label, read_rgb, write_bytes, write_png
 from .geometry import GMRPD_GEOMETRY
 from .labelling import LabelJob, label_frames
+from .outputs import open_output_dir
 from .metrics import ConfusionAccumulator, Scores, evaluate_folders, format_table
 from .report import markdown_to_html, score_table
 from .visualize import overlay
@@ -35,8 +36,9 @@ class DemoSettings:
     """Synthetic frames."""
     seed: int = 0
     workers: int = 2
-    train_seconds: float = 60.0
-    """How long the small network trains (0: no network)."""
+    train_epochs: int = 250
+    """Epochs of the small network (0: no network); a fixed number, so that its
+    score does not depend on the machine's speed or load (about a minute here)."""
 
 
 @dataclass
@@ -95,7 +97,7 @@ def _synthetic_section(out: Path, n: int, seed: int, workers: int, progress: boo
 
     synth = out / "synthetic"
     t0 = time.perf_counter()
-    generate_dataset(synth, n, seed, workers, progress=progress)
+    generate_dataset(synth, n, seed, workers, progress=progress, overwrite=True)
     synth_rate = n / (time.perf_counter() - t0)
     rates = _label_and_score(synth, out / "synthetic-labels", workers, progress, report, "synthetic")
     pose_err = _pose_errors(synth, out / "synthetic-labels" / "labels-default")
@@ -142,8 +144,8 @@ def _real_section(real_dir: Path, out: Path, workers: int, progress: bool, repor
     ]
 
 
-def _network_section(synth: Path, out: Path, progress: bool, report: DemoReport, budget_s: float = 60.0) -> list[str]:
-    """Train the small network for about a minute on the label generator's
+def _network_section(synth: Path, out: Path, progress: bool, report: DemoReport, epochs: int) -> list[str]:
+    """Train the small network for ``epochs`` (about a minute) on the label generator's
     labels of the synthetic training frames (self-supervised: no exact label is
     used), and score it and the labels on the held-out test frames."""
     try:
@@ -158,9 +160,10 @@ def _network_section(synth: Path, out: Path, progress: bool, report: DemoReport,
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     splits = splits_of(synth)
     sslg = out / "synthetic-labels" / "labels-default"
-    cfg = TrainConfig(model="fastrgbd", width=0.5, data=DataConfig(size=(120, 160), augment=True), epochs=500, batch_size=4, lr=0.02)
+    cfg = TrainConfig(model="fastrgbd", width=0.5, data=DataConfig(size=(120, 160), augment=True), epochs=epochs, batch_size=4, lr=0.02)
     t0 = time.perf_counter()
-    result = train(synth, sslg, out / "network", cfg, progress=progress, train_names=splits["train"], val_names=splits["val"], time_budget_s=budget_s)
+    result = train(synth, sslg, out / "network", cfg, progress=progress, train_names=splits["train"], val_names=splits["val"],
+                   overwrite=True)
     elapsed = time.perf_counter() - t0
     net, meta = load_checkpoint(result.best_checkpoint)
     acc_net, acc_sslg = ConfusionAccumulator(GMRPD_GEOMETRY), ConfusionAccumulator(GMRPD_GEOMETRY)
@@ -180,7 +183,7 @@ def _network_section(synth: Path, out: Path, progress: bool, report: DemoReport,
         "",
         *score_table({"label generator (default mode)": acc_sslg.scores(), "fastrgbd trained on them": report.scores["network"]}),
         "",
-        "A minute of training on a CPU is far from the paper's 400 epochs: this row shows the whole path works, not "
+        "A small network trained for a minute on a CPU is far from the paper's networks and 400 epochs: this row shows the whole path works, not "
         "what the networks reach (`drivable experiment` runs the comparison).",
     ]
 
@@ -190,16 +193,17 @@ def run_demo(
 ) -> DemoReport:
     """Run the demo into ``out_dir``: ``report.md``, ``report.html``, the frames,
     labels and pictures."""
-    n, seed, workers, train_seconds = settings.n, settings.seed, settings.workers, settings.train_seconds
+    n, seed, workers, train_epochs = settings.n, settings.seed, settings.workers, settings.train_epochs
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    settings_record = {**asdict(settings), "real": None if real_dir is None else str(Path(real_dir).resolve())}
+    open_output_dir(out, "demo", settings_record, inputs=[real_dir], overwrite=True)  # never a folder of other files
     t_start = time.perf_counter()
     report = DemoReport(out / "report.md")
     lines = _synthetic_section(out, n, seed, workers, progress, report)
     if real_dir is not None:
         lines += _real_section(Path(real_dir), out, workers, progress, report)
-    if train_seconds > 0:
-        lines += _network_section(out / "synthetic", out, progress, report, train_seconds)
+    if train_epochs > 0:
+        lines += _network_section(out / "synthetic", out, progress, report, train_epochs)
     if report.problems:
         lines += ["", "## Frames that failed", "", *[f"* {p}" for p in report.problems]]
     lines += ["", f"Demo run time: {time.perf_counter() - t_start:.0f} s."]

@@ -241,16 +241,31 @@ def _label_folder(path: Path) -> Path:
     return path
 
 
-def evaluate_folders(pred_dir: str | Path, gt_dir: str | Path, geometry: "FrameGeometry | None" = None) -> FolderEvaluation:
-    """Compare every ground-truth label with the prediction of the same name.
+def _split_stems(gt_dir: Path, gt_root: Path, split: str) -> set[str]:
+    """The frames of a split list next to the hand labels (``GT/split.txt`` or, for a ``label/`` folder, its parent's)."""
+    from .dataset import DatasetError, read_split
+
+    for folder in dict.fromkeys([Path(gt_dir), gt_root.parent]):
+        if (folder / f"{split}.txt").is_file():
+            return set(read_split(folder, split))
+    raise DatasetError(f"{gt_dir}: no {split}.txt split list next to the ground truth")
+
+
+def evaluate_folders(
+    pred_dir: str | Path, gt_dir: str | Path, geometry: "FrameGeometry | None" = None,
+    split: str | None = None, ignore_index: int | None = None,
+) -> FolderEvaluation:
+    """Compare every ground-truth label (of ``split``'s list, when given) with
+    the prediction of the same name.
 
     Ground truth at full resolution is cropped and nearest-resized to the
     processing geometry (default: the one the prediction folder's
     ``camera.json`` records, else GMRPD's); so is a full-size prediction.
+    Ground-truth pixels equal to ``ignore_index`` are left out of the scores.
     Raises :class:`~drivable.dataset.DatasetError` when a folder is missing or empty.
     """
     from .cameras import read_camera_json
-    from .dataset import DatasetError, read_label
+    from .dataset import DatasetError, frame_stem, read_label
     from .geometry import GMRPD_GEOMETRY
 
     if geometry is None:
@@ -265,8 +280,11 @@ def evaluate_folders(pred_dir: str | Path, gt_dir: str | Path, geometry: "FrameG
         if not root.is_dir():
             raise DatasetError(f"{root}: {what} folder not found")
     gts = sorted(p for p in gt_root.iterdir() if p.suffix.lower() == ".png")
+    if split is not None:
+        wanted = _split_stems(Path(gt_dir), gt_root, split)
+        gts = [p for p in gts if frame_stem(p.name) in wanted]
     if not gts:
-        raise DatasetError(f"{gt_root}: no ground-truth label PNGs")
+        raise DatasetError(f"{gt_root}: no ground-truth label PNGs" + (f" of the {split} split" if split else ""))
     acc = ConfusionAccumulator(geometry or GMRPD_GEOMETRY)
     problems: list[str] = []
     for gt_path in gts:
@@ -274,7 +292,7 @@ def evaluate_folders(pred_dir: str | Path, gt_dir: str | Path, geometry: "FrameG
         try:
             if not pred_path.is_file():
                 raise DatasetError(f"{pred_path}: no prediction for ground truth {gt_path.name}")
-            acc.add(read_label(pred_path), read_label(gt_path), name=gt_path.stem)
+            acc.add(read_label(pred_path), read_label(gt_path, ignore_index=ignore_index), name=frame_stem(gt_path.name))
         except DatasetError as exc:
             problems.append(str(exc))
         except ValueError as exc:

@@ -10,7 +10,11 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Literal
 
-__all__ = ["DepthInput", "LRSchedule", "ClassWeighting", "DataConfig", "TrainConfig", "config_from_dict"]
+__all__ = ["EXPORT_TOLERANCE", "DepthInput", "LRSchedule", "ClassWeighting", "DataConfig", "TrainConfig", "config_from_dict"]
+
+EXPORT_TOLERANCE = 1e-3
+"""``drivable export``: the largest accepted difference between onnxruntime's and
+PyTorch's logits, relative to the largest logit (at least 1)."""
 
 DepthInput = Literal["normalised", "metric", "disparity"]
 LRSchedule = Literal["constant", "poly"]

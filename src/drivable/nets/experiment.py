@@ -13,9 +13,10 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from ..dataset import list_frames, read_depth, read_label, read_rgb, read_split, write_bytes
+from ..dataset import DatasetError, list_frames, read_depth, read_label, read_rgb, read_split, write_bytes
 from ..geometry import GMRPD_GEOMETRY
-from ..labelling import LabelJob, label_frames
+from ..labelling import LabelJob, label_dataset
+from ..outputs import open_output_dir, read_manifest
 from ..metrics import ConfusionAccumulator, Scores, format_table
 from ..sslg import MODES
 from .checkpoint import load_checkpoint
@@ -79,6 +80,18 @@ def _write_results(out: Path, rows: dict[str, Scores], splits: dict, config: Tra
     write_bytes(out / "results.json", json.dumps(record, indent=2).encode())
 
 
+def _open_experiment(out: Path, data: Path, models, label_sources, sslg_mode: str, config: TrainConfig, resume: bool, overwrite: bool) -> None:
+    """The experiment's folder: never inside the data; one holding an experiment needs ``resume`` or ``overwrite``."""
+    if resume and overwrite:
+        raise DatasetError("--resume continues an experiment and --overwrite redoes it: give one of them")
+    cfg = config.as_dict()
+    cfg.pop("epochs")
+    settings = {"data": str(data.resolve()), "models": list(models), "labels": list(label_sources), "sslg_mode": sslg_mode, "config": cfg}
+    if read_manifest(out) is not None and not (resume or overwrite):
+        raise DatasetError(f"{out}: holds an experiment; --resume continues it, --overwrite redoes it")
+    open_output_dir(out, "experiment", settings, inputs=[data], overwrite=overwrite)
+
+
 def run_experiment(
     data_dir: str | Path,
     out_dir: str | Path,
@@ -89,23 +102,25 @@ def run_experiment(
     workers: int = 1,
     progress: bool = True,
     resume: bool = False,
+    overwrite: bool = False,
 ) -> dict[str, Scores]:
     """Rows of Table I: the label generator's first (one row per mode used),
     then every model (``NAME`` or ``NAME:WIDTH``) trained on every label source
     (``manual``, ``sslg`` = ``sslg_mode``, or ``sslg-MODE``), scored on the test
     split against the hand labels.  Also writes ``table.txt`` and
-    ``results.json``.  ``resume`` continues interrupted runs (and skips finished
-    ones) in ``out_dir``."""
+    ``results.json``.  An ``out_dir`` holding an experiment is continued with
+    ``resume`` (interrupted trainings go on, finished labels and runs are kept)
+    or redone with ``overwrite``, and refused otherwise."""
     data, out = Path(data_dir), Path(out_dir)
     specs = [parse_model(m, config.width) for m in models]
     modes = [parse_source(s, sslg_mode) for s in label_sources]
     splits = splits_of(data)
-    refs = list_frames(data)
+    _open_experiment(out, data, models, label_sources, sslg_mode, config, resume, overwrite)
     rows: dict[str, Scores] = {}
     widths: dict[str, float] = {}
     for mode in dict.fromkeys([m for m in modes if m] or [sslg_mode]):  # the label generator's rows
         sslg_dir = out / f"sslg-{mode}"
-        label_frames(refs, LabelJob(sslg_dir, mode), workers, progress)
+        label_dataset(data, LabelJob(sslg_dir, mode), workers, progress=progress, overwrite=overwrite)
         rows[f"SSLG ({mode})"] = score_labels(data, splits["test"], lambda s: read_label(sslg_dir / "label" / f"{s}.png"))
 
     def network_label(net, meta):
@@ -116,7 +131,8 @@ def run_experiment(
             name = "manual" if mode is None else f"sslg-{mode}"
             run = out / f"{model}-{name}"
             train(data, "manual" if mode is None else str(out / name), run, replace(config, model=model, width=width),
-                  progress=progress, train_names=splits["train"], val_names=splits["val"], resume=resume)
+                  progress=progress, train_names=splits["train"], val_names=splits["val"],
+                  resume=resume and (run / "last.pt").is_file(), overwrite=overwrite)
             row = f"{model} ({source})"
             widths[row] = width
             rows[row] = score_labels(data, splits["test"], network_label(*load_checkpoint(run / "best.pt")))

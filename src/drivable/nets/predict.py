@@ -20,6 +20,7 @@ from ..dataset import DatasetError, list_frames, read_depth, read_rgb, write_jso
 from ..outputs import open_output_dir
 from ..parallel import Interrupted
 from ..geometry import CameraModel, FrameError, FrameGeometry, check_rgbd
+from .config import EXPORT_TOLERANCE
 from .checkpoint import camera_of, frame_inputs, geometry_of, input_tensors, load_checkpoint, meta_camera_record, normalise_rgb
 
 __all__ = ["load_checkpoint", "prepare_inputs", "predict_label", "predict_folder", "export_onnx"]
@@ -124,11 +125,6 @@ def _sha256(path: str | Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-EXPORT_TOLERANCE = 1e-3
-"""Largest accepted difference between onnxruntime's and PyTorch's logits, relative
-to the largest logit (at least 1)."""
 
 
 def _check_onnx_target(onnx_path: Path, checkpoint: Path, overwrite: bool) -> None:
