@@ -155,7 +155,7 @@ def test_checkpoints_are_data_init_weights_copy_and_resume_refuses_other_setting
     marker = tmp_path / "ran"
     evil = tmp_path / "evil.pt"
     torch.save({"format": "drivable-checkpoint-1", "payload": _Payload(marker)}, evil)
-    with pytest.raises(DatasetError, match="not a readable checkpoint"):
+    with pytest.raises(DatasetError, match="could run code"):
         load_checkpoint(evil)
     assert not marker.exists()
     with pytest.raises(DatasetError, match="other settings.*lr"):

@@ -304,6 +304,10 @@ def _cmd_label(args: argparse.Namespace) -> int:
     for o in failed:
         print(f"FAILED {o.name}: {o.message}", file=sys.stderr)
     n_new = len(outcomes) - len(done)
+    if not n_new:
+        print(f"nothing to do: all {len(done)} frames were finished by an earlier run with these settings (--overwrite redoes them)")
+        print(f"labels in {args.out / 'label'}")
+        return 0
     print(
         f"{n_new} frames in {elapsed:.1f} s ({n_new / max(elapsed, 1e-9):.1f} frames/s, "
         f"{args.workers} worker{'s' if args.workers > 1 else ''}): {n_new - len(failed)} labelled "

@@ -146,8 +146,9 @@ def open_output_dir(
             raise DatasetError(f"{out}: holds the outputs of 'drivable {manifest.get('command')}', not of 'drivable {command}'; choose another folder")
         diffs = settings_differences(manifest.get("settings", {}), settings)
         if diffs and not overwrite:
+            shown = "; ".join(diffs[:4]) + (f"; and {len(diffs) - 4} more" if len(diffs) > 4 else "")
             raise DatasetError(
-                f"{out}: was made with other settings ({'; '.join(diffs)}); re-run with the same settings to continue it, "
+                f"{out}: was made with other settings ({shown}); re-run with the same settings to continue it, "
                 "--overwrite to redo it with these, or choose another folder"
             )
         resumed = not overwrite

@@ -13,6 +13,7 @@ network sees at run time exactly what it learnt from.
 from __future__ import annotations
 
 import io
+import warnings
 from dataclasses import asdict
 from pathlib import Path
 
@@ -148,18 +149,41 @@ def save_checkpoint(path: str | Path, payload: dict) -> None:
     write_bytes(path, buf.getvalue())
 
 
+def _unreadable(path: Path, exc: Exception) -> DatasetError:
+    """Why ``torch.load(weights_only=True)`` refused a file, in words."""
+    text = str(exc)
+    if "GLOBAL" in text:
+        why = "it holds Python objects, not only tensors and plain values; refused unread, as loading them could run code"
+    elif exc.__class__.__name__ == "UnpicklingError":
+        why = "not a file torch.save wrote (a raw pickle, or damaged); refused unread"
+    elif isinstance(exc, EOFError) or "zip" in text.lower() or "PytorchStreamReader" in text:
+        why = "truncated or damaged, or not a PyTorch file"
+    else:
+        why = f"not a PyTorch checkpoint ({exc.__class__.__name__}: {text.splitlines()[0][:120] if text else ''})"
+    return DatasetError(f"{path}: {why}")
+
+
 def read_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> dict:
-    """A checkpoint's contents, read safely (``weights_only``); a clear
-    :class:`~drivable.dataset.DatasetError` for anything that is not one."""
+    """A checkpoint's contents, read safely (``weights_only``: tensors and plain
+    containers, nothing that could run code); a clear
+    :class:`~drivable.dataset.DatasetError` naming the file for anything that
+    is not a drivable checkpoint."""
     path = Path(path)
     if not path.is_file():
         raise DatasetError(f"{path}: checkpoint not found")
+    if path.stat().st_size == 0:
+        raise DatasetError(f"{path}: empty file, not a checkpoint")
     try:
-        ck = torch.load(path, map_location=device, weights_only=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # torch's notes on pickle protocols: the message below says it
+            ck = torch.load(path, map_location=device, weights_only=True)
     except Exception as exc:  # truncated, foreign, or holding objects that could run code
-        raise DatasetError(f"{path}: not a readable checkpoint ({exc.__class__.__name__})") from None
+        raise _unreadable(path, exc) from None
     if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
-        raise DatasetError(f"{path}: not a drivable checkpoint")
+        raise DatasetError(f"{path}: a PyTorch file but not a checkpoint of 'drivable train' (no format {CHECKPOINT_FORMAT!r})")
+    missing = [k for k in ("model", "width", "class_names", "state_dict", "input_size", "depth_input") if k not in ck]
+    if missing:
+        raise DatasetError(f"{path}: an incomplete drivable checkpoint (no {', '.join(missing)})")
     return ck
 
 
@@ -169,8 +193,9 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> tup
     try:
         model = build_model(ck["model"], len(ck["class_names"]), ck["width"])
         model.load_state_dict(ck["state_dict"])
-    except (KeyError, ValueError, RuntimeError) as exc:
-        raise DatasetError(f"{path}: checkpoint does not fit its model ({exc})") from None
+    except (KeyError, ValueError, RuntimeError, TypeError, AttributeError) as exc:
+        first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else exc.__class__.__name__
+        raise DatasetError(f"{path}: its weights do not fit its model {ck.get('model')!r} (width {ck.get('width')!r}): {first}") from None
     model.eval().to(device)
     meta = {k: v for k, v in ck.items() if k not in ("state_dict", "optimizer", "torch_rng")}
     meta["train_config"] = config_from_dict(ck.get("config", {}))
@@ -188,9 +213,13 @@ def load_pretrained(model: torch.nn.Module, path: str | Path) -> tuple[int, int]
     if not path.is_file():
         raise DatasetError(f"{path}: weights file not found")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
-        raise DatasetError(f"{path}: not a readable weights file ({exc.__class__.__name__})") from None
+        raise _unreadable(path, exc) from None
+    if not isinstance(state, dict):
+        raise DatasetError(f"{path}: not a weights file (a state dict or a drivable checkpoint)")
     if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
         state = state["state_dict"]
     own = model.state_dict()

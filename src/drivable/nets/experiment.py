@@ -132,7 +132,7 @@ def run_experiment(
             run = out / f"{model}-{name}"
             train(data, "manual" if mode is None else str(out / name), run, replace(config, model=model, width=width),
                   progress=progress, train_names=splits["train"], val_names=splits["val"],
-                  resume=resume and (run / "last.pt").is_file(), overwrite=overwrite)
+                  resume=resume and read_manifest(run) is not None, overwrite=overwrite)
             row = f"{model} ({source})"
             widths[row] = width
             rows[row] = score_labels(data, splits["test"], network_label(*load_checkpoint(run / "best.pt")))

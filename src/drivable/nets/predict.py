@@ -8,6 +8,7 @@ import hashlib
 import io
 import json
 import time
+import warnings
 from dataclasses import asdict
 from pathlib import Path
 
@@ -182,7 +183,9 @@ def export_onnx(
     depth = torch.rand(1, 1, h, w, generator=g)
     t0 = time.perf_counter()
     buf = io.BytesIO()
-    torch.onnx.export(model, (rgb, depth), buf, input_names=["rgb", "depth"], output_names=["logits"], opset_version=opset, dynamo=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the tracer's notes on constant shapes: the parity check below is what counts
+        torch.onnx.export(model, (rgb, depth), buf, input_names=["rgb", "depth"], output_names=["logits"], opset_version=opset, dynamo=False)
     proto = onnx.load_from_string(buf.getvalue())
     for key, value in _onnx_metadata(meta).items():
         proto.metadata_props.add(key=key, value=value)

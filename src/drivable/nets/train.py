@@ -13,6 +13,7 @@ epoch k ends with the same weights as one that was never interrupted.
 from __future__ import annotations
 
 import csv
+import io
 import os
 import sys
 import time
@@ -26,8 +27,8 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from ..cameras import labels_camera
-from ..dataset import DatasetError, read_split
-from ..outputs import open_output_dir, settings_differences
+from ..dataset import DatasetError, read_split, write_bytes
+from ..outputs import open_output_dir, read_manifest, settings_differences
 from ..parallel import Interrupted
 from ..geometry import CameraModel, FrameGeometry
 from ..metrics import ConfusionAccumulator
@@ -167,11 +168,13 @@ def _open_run_dir(out: Path, settings: dict, inputs: list, resume: bool, overwri
         raise DatasetError("--resume continues a run and --overwrite starts it over: give one of them")
     inputs = [p for p in inputs if p not in (None, "manual")]
     has_run = (out / "last.pt").is_file()
-    if resume and not has_run:
-        raise DatasetError(f"{out}: --resume, but there is no last.pt to continue from")
+    if resume and not has_run and read_manifest(out) is None:
+        raise DatasetError(f"{out}: --resume, but it holds no training run to continue (no last.pt)")
     if has_run and not resume and not overwrite:
         raise DatasetError(f"{out}: holds a training run (last.pt); --resume continues it, --overwrite starts it over")
     open_output_dir(out, "train", settings, inputs, overwrite=overwrite)
+    if resume and not has_run:
+        print(f"note: {out} holds no finished epoch (an interrupted first epoch): training starts at epoch 1", file=sys.stderr)
     if overwrite:
         for name in ("last.pt", "best.pt", "log.csv"):
             (out / name).unlink(missing_ok=True)
@@ -184,6 +187,9 @@ def _resume(state: _State, path: Path, config: TrainConfig, device: torch.device
         saved = config_from_dict(ck.get("config", {}))
     except (TypeError, ValueError) as exc:
         raise DatasetError(f"{path}: its training settings cannot be read ({exc})") from None
+    if (ck["model"], float(ck["width"])) != (saved.model, float(saved.width)):
+        raise DatasetError(f"{path}: inconsistent checkpoint (model {ck['model']!r} width {ck['width']!r}, "
+                           f"but trained as {saved.model!r} width {saved.width!r})")
     if replace(saved, epochs=config.epochs) != config:
         mine, theirs = config.as_dict(), saved.as_dict()
         mine.pop("epochs"), theirs.pop("epochs")
@@ -309,13 +315,15 @@ def _record_epoch(out: Path, state: _State, meta: dict, row: dict, epoch: int, t
         "history": state.history,
         "torch_rng": torch.get_rng_state(),
     }
-    save_checkpoint(out / "last.pt", payload)
+    # best.pt and log.csv first, last.pt last: a run killed in between redoes this epoch on --resume
     if state.best_epoch == epoch + 1:
         save_checkpoint(out / "best.pt", payload)
-    with (out / "log.csv").open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(row))
-        writer.writeheader()
-        writer.writerows(state.history)
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(row))
+    writer.writeheader()
+    writer.writerows(state.history)
+    write_bytes(out / "log.csv", text.getvalue().encode())
+    save_checkpoint(out / "last.pt", payload)
     if tb is not None:
         for k, v in row.items():
             if k != "epoch":
@@ -364,7 +372,7 @@ def train(
 
     state, net = _build(config, device, world, init_weights)
     weights = _loss_weights(train_ds, config, device)
-    if resume:
+    if resume and (out / "last.pt").is_file():
         _resume(state, out / "last.pt", config, device)
     meta = checkpoint_meta(config, camera, geometry)
     tb = _tensorboard(out) if rank == 0 else None
