@@ -430,3 +430,26 @@ def test_a_long_training_run_is_estimated_and_a_quick_recipe_offered():
     note = _estimate_note(TrainConfig(), seconds_per_batch=2.0, batches=100, epochs_left=400)
     assert "about 25.6 h" in note and QUICK_CPU_RECIPE in note
     assert _estimate_note(TrainConfig(), seconds_per_batch=0.01, batches=10, epochs_left=10) is None
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["label", "{data}", "--out", "{tmp}/o", "--proc-size", "0", "0"], "too small"),
+    (["label", "{data}", "--out", "{tmp}/o", "--crop", "0", "0", "0", "0"], "does not fit"),
+    (["label", "{data}", "--out", "{tmp}/o", "--camera", "{tmp}/bad.yaml"], "unreadable camera file"),
+    (["label", "{data}", "--out", "{tmp}/o", "--camera", "nosuch"], "neither a camera file nor a preset"),
+    (["label", "{data}", "--out", "{tmp}/o", "--workers", "0"], "at least 1"),
+    (["label", "{data}", "--out", "{tmp}/o", "--split", "test"], "split list not found"),
+    (["train", "{data}", "--out", "{tmp}/o", "--labels", "{tmp}/nope"], "labels folder not found"),
+    (["train", "{data}", "--out", "{tmp}/o", "--model", "nosuch"], "unknown model"),
+    (["train", "{data}", "--out", "{tmp}/o", "--size", "0", "0"], "at least 8x8"),
+    (["predict", "{data}", "--checkpoint", "{tmp}", "--out", "{tmp}/o"], "checkpoint not found"),
+    (["export", "{tmp}/none.pt", "{tmp}/m.onnx"], "checkpoint not found"),
+    (["evaluate", "{tmp}/nope", "{data}"], "folder not found"),
+    (["synth", "--n", "0", "--out", "{tmp}/o"], "at least 1"),
+])
+def test_bad_arguments_are_one_line_errors(data, tmp_path, capsys, argv, expected):
+    (tmp_path / "bad.yaml").write_text("a: [1, 2\n")
+    argv = [a.format(data=data, tmp=tmp_path) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and expected in err and len(err.strip().splitlines()) == 1, err

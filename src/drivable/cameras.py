@@ -168,7 +168,7 @@ def read_camera_file(path: str | Path) -> tuple[CameraModel, FrameGeometry | Non
 
             d = yaml.safe_load(text)
     except Exception as exc:  # malformed JSON or YAML
-        raise DatasetError(f"{path}: unreadable camera file ({exc.__class__.__name__}: {exc})") from None
+        raise DatasetError(f"{path}: unreadable camera file ({exc.__class__.__name__}: {' '.join(str(exc).split())})") from None
     if not isinstance(d, dict):
         raise DatasetError(f"{path}: a camera file holds a mapping of fields, got {type(d).__name__}")
     if any(k in d for k in ("camera_matrix", "K", "k", "image_width", "projection_matrix", "distortion_model")):
@@ -281,6 +281,8 @@ def resolve_camera(
     if camera_arg:
         if camera_arg in CAMERAS:
             camera, recorded, source = CAMERAS[camera_arg], None, f"preset {camera_arg}"
+        elif not Path(camera_arg).is_file():
+            raise DatasetError(f"{camera_arg}: neither a camera file nor a preset ({', '.join(CAMERAS)})")
         else:
             camera, recorded = read_camera_file(camera_arg)
             source = str(camera_arg)

@@ -275,6 +275,13 @@ class FrameGeometry:
     proc_height: int = 480
     proc_width: int = 640
 
+    def __post_init__(self) -> None:
+        if not (0 <= self.row_start < self.row_stop <= self.full_height and 0 <= self.col_start < self.col_stop <= self.full_width):
+            raise ValueError(f"crop rows {self.row_start}..{self.row_stop}, columns {self.col_start}..{self.col_stop} "
+                             f"do not fit a {self.full_width}x{self.full_height} frame")
+        if self.proc_height < 16 or self.proc_width < 16:
+            raise ValueError(f"processing size {self.proc_width}x{self.proc_height} is too small (at least 16x16)")
+
     @property
     def crop_shape(self) -> tuple[int, int]:
         return self.row_stop - self.row_start, self.col_stop - self.col_start

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from ..dataset import DatasetError, FrameRef, list_frames, read_depth, read_label, read_rgb
+from ..dataset import DatasetError, FrameRef, frame_stem, list_frames, read_depth, read_label, read_rgb
 from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry
 from ..labels import N_CLASSES
 from .checkpoint import frame_inputs, input_tensors, normalise_rgb
@@ -47,12 +47,14 @@ class RGBDSegmentationDataset(Dataset):
     ) -> None:
         self.refs: list[FrameRef] = list_frames(data_dir, split)
         if names is not None:
-            wanted = {Path(n).stem for n in names}
+            wanted = {frame_stem(n) for n in names}
             self.refs = [r for r in self.refs if r.stem in wanted]
         if labels == "manual":
             self.label_dir = Path(data_dir) / "label"
         else:
             root = Path(labels)
+            if not root.is_dir():
+                raise DatasetError(f"{root}: labels folder not found (give 'manual' or the --out folder of 'drivable label')")
             self.label_dir = root / "label" if (root / "label").is_dir() else root
         missing = [r.name for r in self.refs if not (self.label_dir / r.name).is_file()]
         if missing:
