@@ -117,6 +117,10 @@ def test_unusable_outputs_are_one_line_errors(data, tmp_path, capsys):
         locked.mkdir(mode=0o555)
         assert main(["label", str(data), "--out", str(locked / "out")]) == 2
         assert "ermission denied" in capsys.readouterr().err
+    elif Path("/proc/self").is_dir():  # where not even root can make a folder
+        assert main(["label", str(data), "--out", "/proc/drivable-out"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: /proc/drivable-out") and len(err.strip().splitlines()) == 1, err
 
 
 # --------------------------------------------------------------------------- 2. checkpoints are data
@@ -219,6 +223,19 @@ def test_resume_checks_its_checkpoint_and_settings(trained, tmp_path, capsys):
     assert "last.pt: truncated" in err and "Traceback" not in err
     assert main(base + ["--epochs", "0"]) == 2
     assert "epochs must be at least 1" in capsys.readouterr().err
+
+
+def test_predict_never_writes_into_its_data_and_takes_a_split(trained, tmp_path, capsys):
+    data, good = trained
+    before = _tree(data)
+    assert main(["predict", str(data), "--checkpoint", str(good), "--out", str(data), "--quiet"]) == 2
+    assert main(["predict", str(data), "--checkpoint", str(good), "--out", str(good.parent), "--quiet"]) == 2  # holds the checkpoint
+    assert "read-only" in capsys.readouterr().err
+    assert _tree(data) == before
+    out = tmp_path / "pred"
+    assert main(["predict", str(data), "--checkpoint", str(good), "--out", str(out), "--split", "test", "--quiet"]) == 0
+    assert sorted(p.name for p in (out / "label").glob("*.png")) == [f"{s}.png" for s in read_split(data, "test")]
+    assert main(["evaluate", str(out), str(data), "--split", "test"]) == 0
 
 
 # --------------------------------------------------------------------------- 3. atomic, honest export

@@ -140,6 +140,9 @@ def open_output_dir(
     resumed = False
     if out.is_dir() and any(out.iterdir()):
         if manifest is None:
+            if (out / "camera.json").is_file() and "drivable-camera" in (out / "camera.json").read_text(errors="replace"):
+                raise DatasetError(f"{out}: holds outputs of an older drivable, without the manifest {MANIFEST} that says "
+                                   "with which settings; choose a new or empty folder")
             example = next(iter(sorted(p.name for p in out.iterdir())))
             raise DatasetError(f"{out}: holds files that drivable did not write (e.g. {example}); choose a new or empty folder")
         if manifest.get("command") != command:
