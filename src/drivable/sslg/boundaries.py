@@ -34,8 +34,12 @@ MIN_STRUCTURE_PIXELS = 30
 """Raised components smaller than this are left to the anomaly stages."""
 DEPTH_STEP = 0.2
 BORDER_FOOTPRINT_MM = 1000.0
-"""A structure leaving the view (at the image's top or sides) is seen only in part:
-one more than a metre long there is a boundary too (a wall entering the view)."""
+"""A structure leaving the view (at the image's top or sides, or at the edge of the
+depth sensor's own field of view) is seen only in part: one more than a metre
+long there is a boundary too (a wall entering the view)."""
+VIEW_EDGE_SHARE = 0.1
+"""A structure leaves the depth sensor's view when at least this share of the
+pixels around it lie outside it."""
 MIN_GROUND_CONTACT = 0.1
 """A raised object stands on the drivable area when at least this share of the
 pixels around it is drivable."""
@@ -150,10 +154,34 @@ def raised_structures(
     contact, around = touching_counts(comp, n, drivable, np.ones(comp.shape, bool))
     big &= contact > 0  # (what does not touch the drivable area neither bounds it nor stands on it)
     footprint = _footprints(comp, n, disparity, plane, camera, geometry, big)
-    at_border = (stats[:, 0] == 0) | (stats[:, 1] == 0) | (stats[:, 0] + stats[:, 2] == shape[1])
+    at_border = _leaving_view(comp, n, stats, disparity, big & (footprint > BORDER_FOOTPRINT_MM) & (footprint <= max_footprint_mm))
     long = big & ((footprint > max_footprint_mm) | (at_border & (footprint > BORDER_FOOTPRINT_MM)))
     standing = big & ~long & (contact >= MIN_GROUND_CONTACT * np.maximum(around, 1))
     return _component_masks(comp, stats, long), _component_masks(comp, stats, standing) & near
+
+
+def _leaving_view(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, unsure: np.ndarray) -> np.ndarray:
+    """Components that leave the view: at the image's top or sides, or (of the
+    ``unsure`` ones) cut off by the edge of the depth sensor's own view."""
+    at_border = (stats[:, 0] == 0) | (stats[:, 1] == 0) | (stats[:, 0] + stats[:, 2] == comp.shape[1])
+    unsure = unsure & ~at_border
+    if unsure.any():  # (a time-of-flight camera's round view, a stereo camera's left band)
+        outside, around = touching_counts(comp, n, _outside_view(disparity), np.ones(comp.shape, bool))
+        at_border |= unsure & (outside >= VIEW_EDGE_SHARE * np.maximum(around, 1))
+    return at_border
+
+
+def _outside_view(disparity: np.ndarray) -> np.ndarray:
+    """Pixels outside the depth sensor's view: the invalid ones connected to the
+    image's border (the corners a time-of-flight camera does not see, the band a
+    stereo camera's left image alone sees, what is beyond its range)."""
+    invalid = ~np.isfinite(disparity)
+    n, lab = cv2.connectedComponents(invalid.view(np.uint8), connectivity=4)
+    on_border = np.zeros(n, bool)
+    for edge in (lab[0], lab[-1], lab[:, 0], lab[:, -1]):
+        on_border[edge] = True
+    on_border[0] = False
+    return on_border[lab]
 
 
 def _component_masks(comp: np.ndarray, stats: np.ndarray, keep: np.ndarray) -> np.ndarray:

@@ -277,17 +277,16 @@ def cast_scene(scene: Scene, d: np.ndarray, R: np.ndarray, camera: CameraModel) 
 def exact_label(scene: Scene, buf: Surfaces, min_range_m: float = 0.0, view: np.ndarray | None = None) -> np.ndarray:
     """0 unknown, 1 drivable, 2 anomaly, from the true geometry (the 5 cm rule).
 
-    Drivable is the walkway where the depth camera can tell: within its field of
-    view (``view``, default everywhere) and its range (``min_range_m`` to the
-    scene's label range); elsewhere is unknown, as in GMRPD ("the area beyond
+    Drivable and anomaly are labelled where the depth camera can tell: within
+    its field of view (``view``, default everywhere) and its range
+    (``min_range_m`` to the scene's label range, in camera depth, for the ground
+    and the objects alike); elsewhere is unknown, as in GMRPD ("the area beyond
     the range of the camera")."""
     in_range = (buf.t <= scene.label_range_m) & (buf.t >= min_range_m)
     if view is not None:
         in_range &= view
     label = np.full(buf.t.shape, UNKNOWN, np.uint8)
     label[(buf.surface == GROUND) & in_range] = DRIVABLE
-    for k, o in enumerate(scene.objects, start=1):
-        if o.z > scene.label_range_m:
-            continue
-        label[(buf.obj == k) & (buf.surface == OBJECT)] = ANOMALY if o.is_anomaly else DRIVABLE
+    for k, o in enumerate(scene.objects, start=1):  # in range by their own depth, as the ground
+        label[(buf.obj == k) & (buf.surface == OBJECT) & in_range] = ANOMALY if o.is_anomaly else DRIVABLE
     return label

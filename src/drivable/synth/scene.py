@@ -343,7 +343,9 @@ def _distances(ranges: SceneRanges, pose: CameraPose, far: Far, view: _View, lab
     below = np.radians(pose.pitch_deg) + np.arctan(view.bottom_tan)
     z_bottom = pose.height_m / np.tan(below) if below > 0.01 else 99.0
     z_lo = max(ranges.object_distance_m[0], z_bottom + 0.4)
-    z_hi = min(ranges.object_distance_m[1], label_range - 0.3, far.distance - 1.0, (far.railing or 99) - 0.8)
+    pitch = np.radians(pose.pitch_deg)  # the label range is camera depth: z cos(pitch) + h sin(pitch) on the ground
+    z_reach = (label_range - pose.height_m * np.sin(pitch)) / np.cos(pitch)
+    z_hi = min(ranges.object_distance_m[1], z_reach - 0.3, far.distance - 1.0, (far.railing or 99) - 0.8)
     return z_lo, z_hi
 
 
