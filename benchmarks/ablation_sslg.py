@@ -35,6 +35,7 @@ ROWS: list[tuple[str, str, dict]] = [
     ("default, no range limit (range_limit=False)", "default", {"range_limit": False}),
     ("default, boundaries as anomalies (boundaries=False)", "default", {"boundaries": False}),
     ("default, no 3-D plane fallback (ground_fallback=False)", "default", {"ground_fallback": False}),
+    ("default, one ground plane, no profile along the view (ground_profile=False)", "default", {"ground_profile": False}),
     ("default, missing depth counts as ground (evidence 0)", "default", {"missing_depth_evidence": 0.0}),
     ("default, missing depth counts as anomaly (evidence 1)", "default", {"missing_depth_evidence": 1.0}),
     ("default, no hysteresis (anomaly_seed=None)", "default", {"anomaly_seed": None}),

@@ -128,3 +128,41 @@ def test_label_round_trip_to_full_frame():
     assert full[690:].max() == 0 and full[:, :180].max() == 0 and full[:, 1100:].max() == 0
     back = GMRPD_GEOMETRY.nearest_to_proc(full)
     assert (back == label).mean() > 0.999
+
+
+def _bent_ground(rise: str, start_m: float = 3.0, slope_deg: float = 5.0, step_m: float = 0.15):
+    """A ground flat to ``start_m`` ahead, then a ramp rising at ``slope_deg`` or a
+    ``step_m`` step up, ray cast exactly (noise-free camera 0.4 m up, pitched 8 deg)."""
+    from drivable.geometry import CameraModel, DepthNoise, camera_rotation, pixel_rays, whole_frame_geometry
+
+    cam = CameraModel(fx=500.0, width=640, height=480, baseline_mm=None, noise=DepthNoise("none"), max_depth_mm=8000.0)
+    pose = CameraPose(0.4, 8.0)
+    rays = pixel_rays(cam, camera_rotation(pose), dtype=np.float64)  # world: Y down, Z ahead; t = camera depth
+    h, ry, rz = pose.height_m, rays[..., 1], rays[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_flat = np.where(ry > 1e-9, h / ry, np.inf)
+        if rise == "ramp":
+            k = np.tan(np.radians(slope_deg))
+            t_far = (h + start_m * k) / (ry + rz * k)
+        else:
+            t_far = np.where(ry > 1e-9, (h - step_m) / ry, np.inf)
+    beyond = t_flat * rz > start_m
+    t = np.where(beyond, t_far, t_flat)
+    t[(t <= 0) | ~np.isfinite(t) | (t > 8.0)] = np.inf
+    depth = np.where(np.isfinite(t), np.round(t * 1000), 0).astype(np.uint16)
+    rng = np.random.default_rng(0)
+    rgb = np.clip(128 + rng.normal(0, 6, depth.shape + (3,)), 0, 255).astype(np.uint8)
+    return rgb, depth, cam, whole_frame_geometry(640, 480), np.isfinite(t) & beyond, t * rz
+
+
+def test_a_ramp_beyond_a_slope_break_is_ground_and_a_step_is_not():
+    rgb, depth, cam, g, far, z = _bent_ground("ramp")
+    ramp = far & (z > 3.8) & (z < 6.0)
+    with_profile = generate_label(rgb, depth, params_for_mode("default"), cam, g)
+    one_plane = generate_label(rgb, depth, params_for_mode("default", ground_profile=False), cam, g)
+    assert (with_profile.label[ramp] == 1).mean() > 0.9  # 7-26 cm above the near ground's plane, yet drivable
+    assert (one_plane.label[ramp] == 1).mean() < 0.5
+    rgb, depth, cam, g, far, z = _bent_ground("step")
+    platform = far & (z < 4.5)
+    stepped = generate_label(rgb, depth, params_for_mode("default"), cam, g)
+    assert (stepped.label[platform] == 1).mean() < 0.05  # 15 cm up: not followed, not drivable

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from ..geometry import CameraModel, FrameGeometry
 from ..masks import check_map
@@ -30,6 +31,7 @@ __all__ = [
     "refine_metric",
     "height_above_ground",
     "trusted_min_disparity",
+    "ground_profile",
 ]
 
 MAD_TO_SIGMA = 1.4826
@@ -158,6 +160,78 @@ def height_above_ground(disparity: np.ndarray, ground_disparity: np.ndarray, cam
         out = np.float32(camera_height_mm) * (1.0 - ground_disparity / disparity)
     out[~(disparity > 0)] = np.nan
     return out
+
+
+PROFILE_BIN_MM = 200.0
+"""Depth bins of the ground profile."""
+PROFILE_MAX_SLOPE_DEG = 6.0
+"""The steepest bend of the ground the profile follows (wheelchair ramps rise at most
+1:12, 4.8 deg); a steeper rise is an obstacle, not ground."""
+PROFILE_TOLERANCE_MM = 5.0
+PROFILE_BAND_MM = 100.0
+"""Pixels within this height of the plane are ground candidates of the profile."""
+PROFILE_MIN_PIXELS = 200
+
+
+def ground_profile(
+    height_mm: np.ndarray,
+    depth_mm: np.ndarray,
+    *,
+    max_depth_mm: float,
+    bin_mm: float = PROFILE_BIN_MM,
+    max_slope_deg: float = PROFILE_MAX_SLOPE_DEG,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ground's height above the fitted plane as a function of depth: a
+    ground that bends along the view (a ramp, a slope break: the road profile
+    of v-disparity methods) rather than one plane.
+
+    The median height of the pixels within ``PROFILE_BAND_MM`` of the profile so
+    far is taken in depth bins from near to far; the profile starts at the plane (0)
+    and follows a bin's median only where it moves by at most
+    ``tan(max_slope_deg) * bin_mm`` (+ 5 mm of noise) from the previous bin, so a
+    step or a kerb across the view (a jump) is not followed.  Returns the bins'
+    centre depths and the profile (mm).
+
+    Examples
+    --------
+    Flat to 3 m, then rising at 3 deg; and a 15 cm step at 3 m instead:
+
+    >>> z = np.repeat(np.arange(1000.0, 6000.0, 10.0)[:, None], 50, axis=1)
+    >>> ramp = np.where(z > 3000, (z - 3000) * np.tan(np.radians(3.0)), 0.0)
+    >>> centres, prof = ground_profile(ramp, z, max_depth_mm=6000.0)
+    >>> round(float(np.interp(5000, centres, prof)))   # 2 m into the ramp: 105 mm up
+    105
+    >>> step = np.where(z > 3000, 150.0, 0.0)
+    >>> float(np.abs(ground_profile(step, z, max_depth_mm=6000.0)[1]).max())
+    0.0
+    """
+    check_map(depth_mm, "depth", check_map(height_mm, "height").shape)
+    reach = PROFILE_BAND_MM + np.tan(np.radians(max_slope_deg)) * max_depth_mm if np.isfinite(max_depth_mm) else 1e4
+    with np.errstate(invalid="ignore"):
+        near = (np.abs(height_mm) < reach) & (depth_mm > 0) & (depth_mm < max_depth_mm)
+    z, h = depth_mm[near], height_mm[near]
+    if z.size == 0:
+        return np.zeros(1), np.zeros(1)
+    bins = np.floor(z / bin_mm).astype(np.int64)
+    lo = int(bins.min())
+    bins = (bins - lo).astype(np.int16)
+    order = np.argsort(bins, kind="stable")  # (a radix sort for 16-bit keys)
+    h = h[order]
+    ends = np.cumsum(np.bincount(bins, minlength=int(bins.max()) + 1))
+    step = np.tan(np.radians(max_slope_deg)) * bin_mm + PROFILE_TOLERANCE_MM
+    centres, profile, level, start = [], [], 0.0, 0
+    for k, end in enumerate(ends):  # near to far, around the profile so far
+        part = h[start:end]
+        start = int(end)
+        part = part[np.abs(part - level) < PROFILE_BAND_MM]
+        if part.size < PROFILE_MIN_PIXELS:
+            continue
+        m = float(np.median(part))
+        if abs(m - level) <= step:
+            level = m
+        centres.append((k + lo + 0.5) * bin_mm)
+        profile.append(level)
+    return np.asarray(centres or [0.0]), np.asarray(profile or [0.0])
 
 
 def trusted_min_disparity(*, fb: float, max_range_mm: float) -> float:

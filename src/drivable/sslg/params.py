@@ -130,6 +130,10 @@ class SSLGParams:
     """Default mode: raised structures longer than 2 m on the ground (walls,
     hedges, kerbs, railings) bound the drivable area and are unknown, with every
     anomaly that touches them (:mod:`~drivable.sslg.boundaries`)."""
+    ground_profile: bool = False
+    """Default mode: follow a ground that bends along the view (a ramp, a slope
+    break) with a slope-limited height profile over depth
+    (:func:`~drivable.sslg.ground.ground_profile`); a step is not followed."""
     plane_iterations: int = 4
     plane_seed_band_px: float = 6.0
     """Pixels within this many disparities of the v-disparity line seed the plane
@@ -185,6 +189,7 @@ DEFAULT = replace(
     ground_fallback=True,
     boundaries=True,
     plane_refine_mm=50.0,
+    ground_profile=True,
 )
 
 MODES: dict[str, SSLGParams] = {"default": DEFAULT, "reference": REFERENCE, "paper": PAPER}

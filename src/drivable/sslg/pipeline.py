@@ -20,7 +20,10 @@ from .boundaries import drop_boundary_anomalies, raised_structures
 from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, plane_anomaly_region
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line, drivable_from_plane
 from .fusion import final_label, fuse_anomaly_maps
-from .ground import GroundPlane, fit_ground_plane, height_above_ground, plane_support, ransac_ground_plane, refine_metric, trusted_min_disparity
+from .ground import (
+    GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
+    trusted_min_disparity,
+)
 from .lines import LineReading, dominant_line_reference, read_lines_paper
 from .params import DEFAULT, SSLGParams
 from .prepare import PreparedFrame, prepare_frame
@@ -201,6 +204,8 @@ def _drivable_by_plane(
     d_min = max(d_min, _height_noise_disparity(params, camera_real, camera, cam_h))
     ground_disp = plane.disparity(frame.disparity.shape)
     height = result.height_mm = height_above_ground(frame.disparity, ground_disp, cam_h)
+    if params.ground_profile:
+        ground_disp = _follow_ground_profile(height, frame.disparity, ground_disp, camera.fb, d_min, cam_h)
     metric = {"min_ground_disparity": d_min, "anomaly_height_mm": params.anomaly_height_mm}
     result.drivable = drivable_from_plane(height, ground_disp, median_size=params.drivable_median, **metric)
     region = plane_anomaly_region(result.drivable, frame.disparity, ground_disp, height, min_contact=params.hole_contact, **metric)
@@ -213,6 +218,25 @@ def _drivable_by_plane(
     result.depth_anomaly = height_evidence(
         height, region, anomaly_height_mm=params.anomaly_height_mm, missing_evidence=params.missing_depth_evidence
     )
+
+
+def _follow_ground_profile(height: np.ndarray, disparity: np.ndarray, ground_disp: np.ndarray, fb: float, d_min: float,
+                           camera_height_mm: float) -> np.ndarray:
+    """Heights above a ground that bends along the view (in place): the plane's
+    minus the slope-limited profile of :func:`~drivable.sslg.ground.ground_profile`.
+    Returns the ground's disparity under each pixel to match (``d (1 - height / h)``,
+    the inverse of :func:`~drivable.sslg.ground.height_above_ground`), so that the
+    trusted range and the holes are judged on the bent ground too."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.float32(fb) / disparity
+    centres, profile = ground_profile(height, depth, max_depth_mm=fb / d_min if d_min > 0 else np.inf)
+    if not np.any(profile != 0):
+        return ground_disp
+    valid = np.isfinite(depth) & np.isfinite(height)
+    height[valid] -= np.interp(depth[valid], centres, profile).astype(np.float32)
+    bent = ground_disp.copy()
+    bent[valid] = disparity[valid] * (1.0 - height[valid] / np.float32(camera_height_mm))
+    return bent
 
 
 def _rgb_anomaly(result: SSLGResult, params: SSLGParams) -> None:
