@@ -170,7 +170,8 @@ PROFILE_MAX_SLOPE_DEG = 6.0
 PROFILE_TOLERANCE_MM = 5.0
 PROFILE_BAND_MM = 100.0
 """Pixels within this height of the plane are ground candidates of the profile."""
-PROFILE_MIN_PIXELS = 200
+PROFILE_MIN_PIXELS = 50
+"""Fewest ground candidates a depth bin needs (on the 2x2-subsampled map the pipeline passes)."""
 
 
 def ground_profile(
@@ -180,6 +181,7 @@ def ground_profile(
     max_depth_mm: float,
     bin_mm: float = PROFILE_BIN_MM,
     max_slope_deg: float = PROFILE_MAX_SLOPE_DEG,
+    min_pixels: int = PROFILE_MIN_PIXELS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ground's height above the fitted plane as a function of depth: a
     ground that bends along the view (a ramp, a slope break: the road profile
@@ -224,7 +226,7 @@ def ground_profile(
         part = h[start:end]
         start = int(end)
         part = part[np.abs(part - level) < PROFILE_BAND_MM]
-        if part.size < PROFILE_MIN_PIXELS:
+        if part.size < min_pixels:
             continue
         m = float(np.median(part))
         if abs(m - level) <= step:

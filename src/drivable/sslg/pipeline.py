@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from ..geometry import D415, GMRPD_GEOMETRY, RANGE_ERROR_FACTOR, CameraModel, FrameGeometry, disparity_camera
@@ -229,14 +230,18 @@ def _follow_ground_profile(height: np.ndarray, disparity: np.ndarray, ground_dis
     trusted range and the holes are judged on the bent ground too."""
     with np.errstate(divide="ignore", invalid="ignore"):
         depth = np.float32(fb) / disparity
-    centres, profile = ground_profile(height, depth, max_depth_mm=fb / d_min if d_min > 0 else np.inf)
+    depth[~np.isfinite(depth)] = 0.0  # (0: no depth)
+    max_depth = fb / d_min if d_min > 0 else float(depth.max(initial=0.0))
+    centres, profile = ground_profile(height[::2, ::2], depth[::2, ::2], max_depth_mm=max_depth)  # (every 4th pixel serves)
     if not np.any(profile != 0):
         return ground_disp
-    valid = np.isfinite(depth) & np.isfinite(height)
-    height[valid] -= np.interp(depth[valid], centres, profile).astype(np.float32)
-    bent = ground_disp.copy()
-    bent[valid] = disparity[valid] * (1.0 - height[valid] / np.float32(camera_height_mm))
-    return bent
+    lut_mm = 10.0  # the profile at every centimetre of depth, looked up per pixel
+    lut = np.interp(np.arange(int(max_depth / lut_mm) + 2) * lut_mm, centres, profile).astype(np.float32)
+    index = cv2.multiply(depth, 1.0 / lut_mm).astype(np.int32)
+    np.minimum(index, lut.size - 1, out=index)
+    height -= np.take(lut, index)  # (NaN where depth is invalid stays NaN)
+    bent = disparity - disparity * height * np.float32(1.0 / camera_height_mm)
+    return np.where(np.isnan(bent), ground_disp, bent)
 
 
 def _rgb_anomaly(result: SSLGResult, params: SSLGParams) -> None:
