@@ -1,6 +1,7 @@
 """The ``drivable`` command.
 
     drivable demo [--out DIR]                        the built-in demo (no dataset needed)
+    drivable extract BAG --out DATA_DIR              a ROS 1/2 bag's colour and depth as a GMRPD folder
     drivable label DATA_DIR --out OUT_DIR            self-supervised labels (SSLG)
     drivable evaluate PRED_DIR GT_DIR [--json FILE]  Table I scores against hand labels
     drivable synth --n N --out DIR                   synthetic frames with exact labels
@@ -162,6 +163,23 @@ def _parser_label(sub) -> None:
     _add_camera_flags(p)
 
 
+def _parser_extract(sub) -> None:
+    p = _command(sub, "extract", help="write a ROS 1 / ROS 2 bag's colour and registered depth as a GMRPD-layout folder")
+    p.add_argument("source", type=Path, help="a ROS 1 .bag, or a ROS 2 bag folder (sqlite3 or mcap)")
+    p.add_argument("--out", type=Path, required=True, help="output folder: rgb/, depth_u16/, camera.json, timestamps.csv")
+    p.add_argument("--every", type=int, default=1, help="keep every N-th colour-depth pair")
+    p.add_argument("--start", type=float, default=None, metavar="S", help="seconds into the bag to start at")
+    p.add_argument("--end", type=float, default=None, metavar="S", help="seconds into the bag to stop at")
+    p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    p.add_argument("--rgb-topic", default=None, help="colour topic (default: realsense-ros' and other drivers' names)")
+    p.add_argument("--depth-topic", default=None, help="depth topic registered to the colour image (default: as --rgb-topic)")
+    p.add_argument("--info-topic", default=None, help="the colour camera's camera_info (default: next to the colour topic)")
+    p.add_argument("--tolerance-ms", type=float, default=20.0, help="largest colour-depth stamp difference of a pair")
+    p.add_argument("--camera", default=None, metavar="FILE|PRESET", help="the camera, where the bag has no camera_info")
+    p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def _parser_synth_demo(sub) -> None:
     from .demo import DemoSettings
     from .synth import SynthConfig
@@ -253,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"drivable {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _parser_label(sub)
+    _parser_extract(sub)
     _parser_synth_demo(sub)
     _parser_nets(sub)
     p = _command(sub, "evaluate", help="score predicted labels against hand labels (Table I)")
@@ -355,6 +374,26 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 1 if ev.problems else 0
 
 
+def _cmd_extract(args: argparse.Namespace) -> int:
+    from .cameras import resolve_camera
+    from .streams import extract_bag
+
+    camera = resolve_camera(None, camera_arg=args.camera).camera if args.camera else None
+    t0 = time.perf_counter()
+    report = extract_bag(args.source, args.out, every=args.every, start_s=args.start, end_s=args.end, max_frames=args.max_frames,
+                         rgb_topic=args.rgb_topic, depth_topic=args.depth_topic, info_topic=args.info_topic,
+                         tolerance_ms=args.tolerance_ms, camera=camera, overwrite=args.overwrite, progress=not args.quiet)
+    st = report.stats
+    for problem in st.undecodable:
+        print(f"FAILED {problem}", file=sys.stderr)
+    print(f"{report.written} frames written in {time.perf_counter() - t0:.1f} s"
+          + (f", {report.kept} kept from an earlier run" if report.kept else "")
+          + f"; {st.paired} colour-depth pairs, {st.unpaired_rgb} colour and {st.unpaired_depth} depth images without a partner "
+          f"within {args.tolerance_ms:g} ms; camera {report.camera.name} {report.camera.width}x{report.camera.height}, fx {report.camera.fx:.1f}")
+    print(f"frames in {args.out} (drivable label {args.out} --out LABELS)")
+    return 1 if st.undecodable else 0
+
+
 def _cmd_synth(args: argparse.Namespace) -> int:
     from .cameras import resolve_camera
     from .synth import SynthConfig, generate_dataset
@@ -444,6 +483,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 HANDLERS = {
     "label": _cmd_label,
+    "extract": _cmd_extract,
     "evaluate": _cmd_evaluate,
     "synth": _cmd_synth,
     "demo": _cmd_demo,

@@ -1,0 +1,392 @@
+"""Recorded RGB-D streams: ROS 1 and ROS 2 bags (sqlite3 and mcap) read without a
+ROS installation (``rosbags``), as the frame records the rest of drivable uses.
+
+A bag holds a colour topic, a depth topic registered to it (realsense-ros:
+``/camera/color/image_raw`` and ``/camera/aligned_depth_to_color/image_raw``)
+and the colour camera's ``camera_info``.  Colour and depth are paired by the
+nearest header stamp within a tolerance; what finds no partner is counted.
+Encodings: ``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``, ``mono8`` colour;
+``16UC1`` / ``mono16`` depth in millimetres, ``32FC1`` in metres;
+``sensor_msgs/CompressedImage`` (JPEG, PNG) and image_transport's
+``compressedDepth`` (PNG of 16-bit millimetres, or of quantised inverse depth
+for ``32FC1``).  Everything is decoded as data: nothing in a bag runs.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .cameras import camera_from_ros
+from .dataset import DatasetError
+from .geometry import CameraModel
+
+__all__ = [
+    "RGBDFrame",
+    "StreamStats",
+    "ExtractReport",
+    "extract_bag",
+    "BagStream",
+    "is_bag",
+    "open_bag",
+    "decode_image",
+    "pair_by_stamp",
+    "COLOR_TOPIC_SUFFIXES",
+    "DEPTH_TOPIC_SUFFIXES",
+]
+
+COLOR_TOPIC_SUFFIXES = ("color/image_raw", "color/image_raw/compressed", "color/image_rect_color", "rgb/image_raw", "rgb/image_rect_color")
+"""Colour topics recognised without ``--rgb-topic`` (realsense-ros, openni, Azure Kinect ROS driver)."""
+DEPTH_TOPIC_SUFFIXES = ("aligned_depth_to_color/image_raw", "aligned_depth_to_color/image_raw/compressedDepth",
+                        "depth_registered/image_raw", "depth_registered/image_rect", "depth_to_rgb/image_raw")
+"""Depth topics registered to the colour image recognised without ``--depth-topic``."""
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+INFO_TYPE = "sensor_msgs/msg/CameraInfo"
+MAX_PENDING = 64
+DEFAULT_TOLERANCE_MS = 20.0
+"""Largest colour-depth stamp difference of a pair (half a frame at 30 fps is 16.7 ms)."""
+
+
+@dataclass(frozen=True)
+class RGBDFrame:
+    """One frame of a stream: colour (HxWx3 uint8 RGB), depth (HxW uint16 mm, 0 =
+    no measurement), the colour image's header stamp (ns) and the depth's."""
+
+    index: int
+    rgb: np.ndarray
+    depth_mm: np.ndarray
+    stamp_ns: int
+    depth_stamp_ns: int
+
+    @property
+    def name(self) -> str:
+        return f"frame{self.index:06d}.png"
+
+
+@dataclass
+class StreamStats:
+    paired: int = 0
+    unpaired_rgb: int = 0
+    unpaired_depth: int = 0
+    undecodable: list[str] = field(default_factory=list)
+
+
+def is_bag(path: str | Path) -> bool:
+    """A ROS 1 bag (``.bag``), a ROS 2 bag folder (``metadata.yaml``) or file (``.db3``, ``.mcap``)."""
+    p = Path(path)
+    return (p.is_file() and p.suffix.lower() in (".bag", ".db3", ".mcap")) or (p.is_dir() and (p / "metadata.yaml").is_file())
+
+
+def _stamp_ns(msg, fallback: int) -> int:
+    header = getattr(msg, "header", None)
+    stamp = getattr(header, "stamp", None)
+    if stamp is None:
+        return fallback
+    sec = getattr(stamp, "sec", getattr(stamp, "secs", 0))
+    nsec = getattr(stamp, "nanosec", getattr(stamp, "nsecs", 0))
+    return int(sec) * 1_000_000_000 + int(nsec) if (sec or nsec) else fallback
+
+
+def _raw_image(msg) -> np.ndarray:
+    enc = str(msg.encoding).lower()
+    dtypes = {"rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "rgba8": (np.uint8, 4), "bgra8": (np.uint8, 4), "mono8": (np.uint8, 1),
+              "8uc1": (np.uint8, 1), "8uc3": (np.uint8, 3), "16uc1": (np.uint16, 1), "mono16": (np.uint16, 1), "32fc1": (np.float32, 1)}
+    if enc not in dtypes:
+        raise ValueError(f"unsupported image encoding {msg.encoding!r}")
+    dtype, ch = dtypes[enc]
+    dtype = np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.frombuffer(bytes(msg.data), np.uint8)
+    if data.size < h * step or step < w * ch * dtype.itemsize:
+        raise ValueError(f"image data of {data.size} bytes does not hold {h} rows of {step} ({w}x{ch} {enc})")
+    rows = data[: h * step].reshape(h, step)[:, : w * ch * dtype.itemsize]
+    img = rows.copy().view(dtype).reshape(h, w, ch) if ch > 1 else rows.copy().view(dtype).reshape(h, w)
+    return img.astype(dtype.newbyteorder("="), copy=False)
+
+
+def _compressed_depth(data: bytes, fmt: str) -> np.ndarray:
+    """image_transport's ``compressedDepth``: a 12-byte header (format, two
+    quantisation floats), then a PNG."""
+    if len(data) <= 12:
+        raise ValueError("compressedDepth message too short")
+    png = cv2.imdecode(np.frombuffer(data[12:], np.uint8), cv2.IMREAD_UNCHANGED)
+    if png is None:
+        raise ValueError("compressedDepth payload is not a PNG")
+    if "32fc1" in fmt:
+        quant_a, quant_b = np.frombuffer(data[4:12], "<f4")
+        with np.errstate(divide="ignore"):
+            metres = np.where(png > 0, quant_a / (png.astype(np.float32) - quant_b), 0.0)
+        return np.clip(np.round(metres * 1000.0), 0, 65535).astype(np.uint16)
+    return png.astype(np.uint16)
+
+
+def decode_image(msg, msgtype: str, *, depth: bool) -> np.ndarray:
+    """A ROS image message as drivable's arrays: colour HxWx3 uint8 RGB, or depth
+    HxW uint16 millimetres (``32FC1`` metres converted; NaN and non-positive = 0).
+
+    Raises ``ValueError`` naming what cannot be decoded."""
+    if msgtype.endswith("CompressedImage"):
+        fmt = str(msg.format).lower()
+        data = bytes(msg.data)
+        if "compresseddepth" in fmt:
+            img = _compressed_depth(data, fmt)
+        else:
+            img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+            if img is None:
+                raise ValueError(f"compressed image ({msg.format}) cannot be decoded")
+            if img.ndim == 3:
+                img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB if img.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+        enc = "rgb8" if img.ndim == 3 else ("16uc1" if img.dtype == np.uint16 else "mono8")
+    else:
+        img, enc = _raw_image(msg), str(msg.encoding).lower()
+        if enc in ("bgr8", "bgra8", "8uc3"):
+            img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB if img.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+        elif enc == "rgba8":
+            img = np.ascontiguousarray(img[..., :3])
+    return _as_depth(img, enc) if depth else _as_colour(img)
+
+
+def _as_depth(img: np.ndarray, enc: str) -> np.ndarray:
+    if img.ndim != 2:
+        raise ValueError(f"depth must be single-channel, got {enc}")
+    if img.dtype == np.float32:  # 32FC1: metres
+        mm = np.nan_to_num(img * 1000.0, nan=0.0, posinf=0.0, neginf=0.0)
+        return np.clip(np.round(mm), 0, 65535).astype(np.uint16)
+    if img.dtype != np.uint16:
+        raise ValueError(f"depth must be 16-bit millimetres or 32-bit float metres, got {enc}")
+    return img
+
+
+def _as_colour(img: np.ndarray) -> np.ndarray:
+    if img.dtype != np.uint8:
+        raise ValueError("colour must be 8-bit")
+    if img.ndim == 2:
+        return cv2.cvtColor(img, cv2.COLOR_GRAY2RGB)
+    return np.ascontiguousarray(img[..., :3])
+
+
+def pair_by_stamp(events: Iterator[tuple[str, int, object]], tolerance_ns: int, stats: StreamStats) -> Iterator[tuple[object, object, int, int]]:
+    """Pair ``("rgb" | "depth", stamp_ns, payload)`` events (in the bag's time
+    order) by the nearest stamp within ``tolerance_ns``; yields ``(rgb, depth,
+    rgb_stamp, depth_stamp)`` and counts what stays unpaired in ``stats``.
+
+    Examples
+    --------
+    >>> s = StreamStats()
+    >>> ev = [("rgb", 0, "a"), ("depth", 2, "A"), ("rgb", 33, "b"), ("rgb", 66, "c"), ("depth", 67, "C")]
+    >>> [(r, d) for r, d, *_ in pair_by_stamp(iter(ev), 5, s)], s.unpaired_rgb, s.unpaired_depth
+    ([('a', 'A'), ('c', 'C')], 1, 0)
+    """
+    pending: dict[str, deque] = {"rgb": deque(), "depth": deque()}
+    for kind, stamp, payload in events:
+        other = pending["depth" if kind == "rgb" else "rgb"]
+        while other and other[0][0] < stamp - tolerance_ns:  # too old to pair with anything to come
+            other.popleft()
+            stats.unpaired_depth += kind == "rgb"
+            stats.unpaired_rgb += kind == "depth"
+        best = min(range(len(other)), key=lambda i: abs(other[i][0] - stamp), default=None)
+        if best is not None and abs(other[best][0] - stamp) <= tolerance_ns:
+            for _ in range(best):  # what came before the partner stays unpaired
+                other.popleft()
+                stats.unpaired_depth += kind == "rgb"
+                stats.unpaired_rgb += kind == "depth"
+            o_stamp, o_payload = other.popleft()
+            stats.paired += 1
+            yield (payload, o_payload, stamp, o_stamp) if kind == "rgb" else (o_payload, payload, o_stamp, stamp)
+        else:
+            pending[kind].append((stamp, payload))
+            if len(pending[kind]) > MAX_PENDING:  # the other topic is silent: do not hold the whole bag
+                pending[kind].popleft()
+                stats.unpaired_rgb += kind == "rgb"
+                stats.unpaired_depth += kind == "depth"
+    stats.unpaired_rgb += len(pending["rgb"])
+    stats.unpaired_depth += len(pending["depth"])
+
+
+def _pick_topic(topics: dict[str, str], given: str | None, suffixes: tuple[str, ...], what: str, flag: str, source: Path) -> str:
+    """The topic of ``what``: the one given, else the first matching a known suffix."""
+    images = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
+    if given is not None:
+        if given not in topics:
+            raise DatasetError(f"{source}: no topic {given} (image topics: {', '.join(images) or 'none'})")
+        return given
+    for suffix in suffixes:
+        found = [t for t in images if t == suffix or t.endswith("/" + suffix)]
+        if found:
+            return found[0]
+    raise DatasetError(f"{source}: no {what} topic found; give {flag} (image topics: {', '.join(images) or 'none'})")
+
+
+@dataclass
+class BagStream:
+    """A bag's colour and depth topics, paired (from :func:`open_bag`)."""
+
+    path: Path
+    rgb_topic: str
+    depth_topic: str
+    info_topic: str | None
+    tolerance_ns: int
+    stats: StreamStats = field(default_factory=StreamStats)
+    _camera: CameraModel | None = None
+
+    def _reader(self):
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        return AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+
+    def camera(self) -> CameraModel | None:
+        """The colour camera of the bag's first ``camera_info`` (None without one)."""
+        if self._camera is None and self.info_topic is not None:
+            with self._reader() as reader:
+                conns = [c for c in reader.connections if c.topic == self.info_topic]
+                for conn, _, raw in reader.messages(connections=conns):
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    k, p = (getattr(msg, n, getattr(msg, n.upper(), None)) for n in ("k", "p"))  # ROS 2 k, ROS 1 K
+                    self._camera = camera_from_ros({"K": list(k), "P": list(p), "width": int(msg.width),
+                                                    "height": int(msg.height), "camera_name": self.rgb_topic.strip("/").split("/")[0]},
+                                                   f"{self.path}:{self.info_topic}")
+                    break
+        return self._camera
+
+    def frames(self, start_s: float | None = None, end_s: float | None = None) -> Iterator[RGBDFrame]:
+        """The paired frames in time order (``start_s``/``end_s``: seconds from the
+        bag's start); a message that cannot be decoded is noted in ``stats`` and skipped."""
+        with self._reader() as reader:
+            conns = [c for c in reader.connections if c.topic in (self.rgb_topic, self.depth_topic)]
+            t0 = reader.start_time
+            lo = None if start_s is None else t0 + int(start_s * 1e9)
+            hi = None if end_s is None else t0 + int(end_s * 1e9)
+
+            def events():
+                for conn, t, raw in reader.messages(connections=conns, start=lo, stop=hi):
+                    kind = "rgb" if conn.topic == self.rgb_topic else "depth"
+                    try:
+                        msg = reader.deserialize(raw, conn.msgtype)
+                    except Exception as exc:  # a damaged message: named, skipped
+                        self.stats.undecodable.append(f"{conn.topic} at {t}: {exc.__class__.__name__}")
+                        continue
+                    yield kind, _stamp_ns(msg, t), (msg, conn.msgtype, conn.topic, t)
+
+            index = 0
+            for rgb, depth, ts, td in pair_by_stamp(events(), self.tolerance_ns, self.stats):
+                try:
+                    colour = decode_image(rgb[0], rgb[1], depth=False)
+                    depth_mm = decode_image(depth[0], depth[1], depth=True)
+                except ValueError as exc:
+                    self.stats.undecodable.append(f"{rgb[2]} / {depth[2]} at {rgb[3]}: {exc}")
+                    continue
+                yield RGBDFrame(index, colour, depth_mm, ts, td)
+                index += 1
+
+
+def open_bag(
+    path: str | Path,
+    *,
+    rgb_topic: str | None = None,
+    depth_topic: str | None = None,
+    info_topic: str | None = None,
+    tolerance_ms: float = DEFAULT_TOLERANCE_MS,
+) -> BagStream:
+    """Open a ROS 1 or ROS 2 bag and find its colour, depth and camera_info topics
+    (given, or by realsense-ros' and other drivers' names: :data:`COLOR_TOPIC_SUFFIXES`,
+    :data:`DEPTH_TOPIC_SUFFIXES`; the info topic next to the colour topic)."""
+    path = Path(path)
+    if not path.exists():
+        raise DatasetError(f"{path}: no such bag")
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise DatasetError("reading bags needs rosbags: pip install rosbags") from None
+    try:
+        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            topics = {c.topic: c.msgtype for c in reader.connections}
+    except Exception as exc:  # not a bag, damaged, unknown storage
+        raise DatasetError(f"{path}: not a readable ROS bag ({exc.__class__.__name__}: {str(exc)[:200]})") from None
+    rgb = _pick_topic(topics, rgb_topic, COLOR_TOPIC_SUFFIXES, "colour", "--rgb-topic", path)
+    depth = _pick_topic(topics, depth_topic, DEPTH_TOPIC_SUFFIXES, "depth", "--depth-topic", path)
+    if info_topic is None:
+        base = rgb.removesuffix("/compressed").rsplit("/", 1)[0]
+        info_topic = next((t for t in (f"{base}/camera_info",) if topics.get(t) == INFO_TYPE), None)
+    elif topics.get(info_topic) != INFO_TYPE:
+        raise DatasetError(f"{path}: {info_topic} is not a sensor_msgs/CameraInfo topic")
+    return BagStream(path, rgb, depth, info_topic, int(tolerance_ms * 1e6))
+
+
+@dataclass
+class ExtractReport:
+    written: int
+    kept: int
+    """Frames an earlier, interrupted run had finished (not rewritten)."""
+    stats: StreamStats
+    camera: CameraModel
+
+
+def extract_bag(
+    source: str | Path,
+    out_dir: str | Path,
+    *,
+    every: int = 1,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    max_frames: int | None = None,
+    rgb_topic: str | None = None,
+    depth_topic: str | None = None,
+    info_topic: str | None = None,
+    tolerance_ms: float = DEFAULT_TOLERANCE_MS,
+    camera: CameraModel | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> ExtractReport:
+    """Write a bag's paired frames in the GMRPD layout: ``rgb/NAME.png``,
+    ``depth_u16/NAME.png`` (millimetres; written last, it marks a finished frame),
+    ``camera.json`` (the bag's camera_info, or ``camera``) and
+    ``timestamps.csv`` (name, colour and depth stamps in ns).  Every ``every``-th
+    pair from ``start_s`` to ``end_s`` seconds into the bag, at most ``max_frames``.
+    The output folder is opened with :func:`~drivable.outputs.open_output_dir`
+    (a re-run continues, other settings are refused)."""
+    from tqdm import tqdm
+
+    from .cameras import write_camera_json
+    from .dataset import write_bytes, write_png
+    from .geometry import default_geometry
+    from .outputs import open_output_dir
+
+    if every < 1 or (max_frames is not None and max_frames < 1):
+        raise DatasetError("--every and --max-frames must be at least 1")
+    stream = open_bag(source, rgb_topic=rgb_topic, depth_topic=depth_topic, info_topic=info_topic, tolerance_ms=tolerance_ms)
+    cam = camera or stream.camera()
+    if cam is None:
+        raise DatasetError(f"{source}: no camera_info topic next to {stream.rgb_topic}; give --info-topic or --camera FILE|PRESET")
+    settings = {"source": str(Path(source).resolve()), "rgb_topic": stream.rgb_topic, "depth_topic": stream.depth_topic,
+                "info_topic": stream.info_topic, "camera": cam.as_dict(), "every": every, "start_s": start_s, "end_s": end_s,
+                "max_frames": max_frames, "tolerance_ms": tolerance_ms}
+    out = open_output_dir(out_dir, "extract", settings, inputs=[source], overwrite=overwrite)
+    write_camera_json(out.path, cam, default_geometry(cam))
+    rows, written, kept = ["name,stamp_ns,depth_stamp_ns\n"], 0, 0
+    frames = (f for f in stream.frames(start_s, end_s) if f.index % every == 0)
+    for frame in tqdm(frames, desc="extracting", unit="frame", disable=not progress, total=max_frames):
+        if frame.depth_mm.shape != frame.rgb.shape[:2]:
+            stream.stats.undecodable.append(f"{frame.name}: depth {frame.depth_mm.shape[1]}x{frame.depth_mm.shape[0]} is not "
+                                            f"registered to colour {frame.rgb.shape[1]}x{frame.rgb.shape[0]} (use the aligned depth topic)")
+            continue
+        if (frame.rgb.shape[1], frame.rgb.shape[0]) != (cam.width, cam.height):
+            raise DatasetError(f"{source}: frames are {frame.rgb.shape[1]}x{frame.rgb.shape[0]}, the camera ({cam.name}) "
+                               f"{cam.width}x{cam.height}; give the camera of these frames")
+        if out.resumed and (out.path / "depth_u16" / frame.name).is_file():
+            kept += 1
+        else:
+            write_png(out.path / "rgb" / frame.name, frame.rgb, rgb=True)
+            write_png(out.path / "depth_u16" / frame.name, frame.depth_mm)  # last: the frame is finished
+            written += 1
+        rows.append(f"{frame.name},{frame.stamp_ns},{frame.depth_stamp_ns}\n")
+        if max_frames is not None and len(rows) - 1 >= max_frames:
+            break
+    write_bytes(out.path / "timestamps.csv", "".join(rows).encode())
+    return ExtractReport(written, kept, stream.stats, cam)

@@ -1,0 +1,91 @@
+"""Recorded streams: ROS 1 and ROS 2 bags read without ROS, paired, decoded and
+extracted to the GMRPD layout (``drivable extract``)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from drivable.cli import main  # noqa: E402
+from drivable.dataset import DatasetError, list_frames, read_depth, read_rgb  # noqa: E402
+from drivable.streams import StreamStats, open_bag, pair_by_stamp  # noqa: E402
+
+from helpers import scene_frame, write_bag  # noqa: E402
+
+PERIOD = 33_333_333
+
+
+def _frames(n: int = 4, shape=(48, 64)) -> list:
+    rng = np.random.default_rng(1)
+    return [(rng.integers(0, 256, shape + (3,), dtype=np.uint8), rng.integers(300, 6000, shape).astype(np.uint16), 10**9 + k * PERIOD)
+            for k in range(n)]
+
+
+@pytest.mark.parametrize("kind, storage, rgb_enc, depth_enc, compressed", [
+    ("ros2", "sqlite3", "rgb8", "16UC1", False),
+    ("ros2", "mcap", "bgr8", "32FC1", False),
+    ("ros1", None, "bgr8", "16UC1", False),
+    ("ros2", "sqlite3", "rgb8", "16UC1", True),
+])
+def test_bags_of_every_kind_give_back_their_frames_and_camera(tmp_path, kind, storage, rgb_enc, depth_enc, compressed):
+    frames = _frames()
+    path = tmp_path / ("b.bag" if kind == "ros1" else "b2")
+    write_bag(path, frames, kind, storage or "sqlite3", depth_enc, rgb_enc, compressed=compressed, fx=512.0)
+    stream = open_bag(path)
+    assert stream.camera().fx == 512.0 and (stream.camera().width, stream.camera().height) == (64, 48)
+    got = list(stream.frames())
+    assert len(got) == 4 and stream.stats.paired == 4 and not stream.stats.undecodable
+    for f, (rgb, depth, stamp) in zip(got, frames):
+        assert np.array_equal(f.rgb, rgb) and f.stamp_ns == stamp and f.depth_stamp_ns == stamp + 10**6
+        assert np.abs(f.depth_mm.astype(int) - depth).max() <= (1 if depth_enc == "32FC1" else 0)
+
+
+def test_pairing_counts_what_has_no_partner():
+    stats = StreamStats()
+    ev = [("rgb", 0, 0), ("depth", 1, 0), ("rgb", 33, 1), ("depth", 70, 2), ("rgb", 66, 2), ("rgb", 99, 3), ("depth", 100, 3), ("depth", 140, 4)]
+    pairs = [(r, d) for r, d, *_ in pair_by_stamp(iter(ev), 10, stats)]
+    assert pairs == [(0, 0), (2, 2), (3, 3)]
+    assert (stats.paired, stats.unpaired_rgb, stats.unpaired_depth) == (3, 1, 1)
+
+
+def test_extract_writes_a_gmrpd_folder_that_labels_like_any_other(tmp_path, capsys):
+    rgb, depth, _ = scene_frame(0)  # 0.5 m up, 6 deg down, a 12 cm box, GMRPD's D415 frame
+    frames = [(rgb, depth, 10**9 + k * PERIOD) for k in range(3)]
+    bag = write_bag(tmp_path / "drive", frames, fx=1367.665)
+    out = tmp_path / "frames"
+    assert main(["extract", str(bag), "--out", str(out), "--quiet"]) == 0
+    assert "3 frames written" in capsys.readouterr().out
+    refs = list_frames(out)
+    assert [r.name for r in refs] == ["frame000000.png", "frame000001.png", "frame000002.png"]
+    assert np.array_equal(read_rgb(refs[1].rgb), rgb) and np.array_equal(read_depth(refs[1].depth), depth)
+    rows = list(csv.DictReader((out / "timestamps.csv").open()))
+    assert [int(r["stamp_ns"]) for r in rows] == [f[2] for f in frames]
+    assert json.loads((out / "camera.json").read_text())["camera"]["fx"] == 1367.665
+    labels = tmp_path / "labels"
+    assert main(["label", str(out), "--out", str(labels), "--quiet"]) == 0
+    record = json.loads((labels / "label" / "frame000001.json").read_text())
+    assert record["camera"]["height_m"] == pytest.approx(0.5, abs=0.02) and record["camera"]["pitch_deg"] == pytest.approx(6.0, abs=0.5)
+    # --every / --max-frames, and a re-run with other settings is refused
+    assert main(["extract", str(bag), "--out", str(tmp_path / "some"), "--every", "2", "--quiet"]) == 0
+    assert len(list_frames(tmp_path / "some")) == 2
+    assert main(["extract", str(bag), "--out", str(out), "--every", "2", "--quiet"]) == 2
+    assert "every: 1 -> 2" in capsys.readouterr().err
+
+
+def test_bad_bags_are_named(tmp_path, capsys):
+    (tmp_path / "notes.bag").write_text("not a bag")
+    assert main(["extract", str(tmp_path / "notes.bag"), "--out", str(tmp_path / "o")]) == 2
+    assert "not a readable ROS bag" in capsys.readouterr().err
+    bag = write_bag(tmp_path / "noinfo", _frames(2), info=False)
+    assert main(["extract", str(bag), "--out", str(tmp_path / "o2")]) == 2
+    assert "no camera_info" in capsys.readouterr().err
+    with pytest.raises(DatasetError, match="no topic /nope"):
+        open_bag(bag, rgb_topic="/nope")
+    odd = write_bag(tmp_path / "odd", _frames(2), prefix="/cam_front", info=False)
+    stream = open_bag(odd)  # found by the drivers' topic names under any namespace
+    assert stream.rgb_topic == "/cam_front/color/image_raw"
