@@ -354,7 +354,7 @@ def extract_bag(
     from tqdm import tqdm
 
     from .cameras import write_camera_json
-    from .dataset import write_bytes, write_png
+    from .dataset import write_bytes
     from .geometry import default_geometry
     from .outputs import open_output_dir
 
@@ -369,12 +369,22 @@ def extract_bag(
                 "max_frames": max_frames, "tolerance_ms": tolerance_ms}
     out = open_output_dir(out_dir, "extract", settings, inputs=[source], overwrite=overwrite)
     write_camera_json(out.path, cam, default_geometry(cam))
-    rows, written, kept = ["name,stamp_ns,depth_stamp_ns\n"], 0, 0
     frames = (f for f in stream.frames(start_s, end_s) if f.index % every == 0)
-    for frame in tqdm(frames, desc="extracting", unit="frame", disable=not progress, total=max_frames):
+    rows, written, kept = _write_frames(tqdm(frames, desc="extracting", unit="frame", disable=not progress, total=max_frames),
+                                        stream.stats, out, cam, source, max_frames)
+    write_bytes(out.path / "timestamps.csv", "".join(rows).encode())
+    return ExtractReport(written, kept, stream.stats, cam)
+
+
+def _write_frames(frames, stats: StreamStats, out, cam: CameraModel, source, max_frames: int | None) -> tuple[list[str], int, int]:
+    """Write each frame (skipping those a resumed folder has); the CSV rows, frames written and kept."""
+    from .dataset import write_png
+
+    rows, written, kept = ["name,stamp_ns,depth_stamp_ns\n"], 0, 0
+    for frame in frames:
         if frame.depth_mm.shape != frame.rgb.shape[:2]:
-            stream.stats.undecodable.append(f"{frame.name}: depth {frame.depth_mm.shape[1]}x{frame.depth_mm.shape[0]} is not "
-                                            f"registered to colour {frame.rgb.shape[1]}x{frame.rgb.shape[0]} (use the aligned depth topic)")
+            stats.undecodable.append(f"{frame.name}: depth {frame.depth_mm.shape[1]}x{frame.depth_mm.shape[0]} is not "
+                                     f"registered to colour {frame.rgb.shape[1]}x{frame.rgb.shape[0]} (use the aligned depth topic)")
             continue
         if (frame.rgb.shape[1], frame.rgb.shape[0]) != (cam.width, cam.height):
             raise DatasetError(f"{source}: frames are {frame.rgb.shape[1]}x{frame.rgb.shape[0]}, the camera ({cam.name}) "
@@ -388,5 +398,4 @@ def extract_bag(
         rows.append(f"{frame.name},{frame.stamp_ns},{frame.depth_stamp_ns}\n")
         if max_frames is not None and len(rows) - 1 >= max_frames:
             break
-    write_bytes(out.path / "timestamps.csv", "".join(rows).encode())
-    return ExtractReport(written, kept, stream.stats, cam)
+    return rows, written, kept
