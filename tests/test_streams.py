@@ -89,3 +89,21 @@ def test_bad_bags_are_named(tmp_path, capsys):
     odd = write_bag(tmp_path / "odd", _frames(2), prefix="/cam_front", info=False)
     stream = open_bag(odd)  # found by the drivers' topic names under any namespace
     assert stream.rgb_topic == "/cam_front/color/image_raw"
+
+
+def test_label_reads_a_bag_directly_with_the_labels_of_extracting_first(tmp_path, capsys):
+    frames = [(*scene_frame(k)[:2], 10**9 + k * PERIOD) for k in range(3)]
+    bag = write_bag(tmp_path / "drive.bag", frames, kind="ros1", fx=1367.665)
+    assert main(["extract", str(bag), "--out", str(tmp_path / "frames"), "--quiet"]) == 0
+    assert main(["label", str(tmp_path / "frames"), "--out", str(tmp_path / "via-folder"), "--quiet"]) == 0
+    assert main(["label", str(bag), "--out", str(tmp_path / "direct"), "--quiet"]) == 0
+    for k in range(3):
+        name = f"frame{k:06d}"
+        assert (tmp_path / "direct" / "label" / f"{name}.png").read_bytes() == (tmp_path / "via-folder" / "label" / f"{name}.png").read_bytes()
+        record = json.loads((tmp_path / "direct" / "label" / f"{name}.json").read_text())
+        assert record["source"] == str(bag) and record["stamp_ns"] == frames[k][2]
+    assert main(["label", str(bag), "--out", str(tmp_path / "direct"), "--quiet"]) == 0  # a re-run keeps what is finished
+    assert "nothing to do" in capsys.readouterr().out
+    bare = write_bag(tmp_path / "bare.bag", frames[:1], kind="ros1", info=False)
+    assert main(["label", str(bare), "--out", str(tmp_path / "o")]) == 2
+    assert "no camera_info" in capsys.readouterr().err

@@ -269,11 +269,16 @@ def resolve_camera(
     crop: tuple[int, int, int, int] | None = None,
     proc_size: tuple[int, int] | None = None,
     frame_size: tuple[int, int] | None = None,
+    base: tuple[CameraModel, str] | None = None,
 ) -> CameraChoice:
     """The camera and frame geometry of a command (see the module's docstring for
     the order).  ``frame_size`` (width, height) of the data's frames sizes a
-    camera known only by its intrinsics (flags, or nothing at all)."""
+    camera known only by its intrinsics (flags, or nothing at all).  ``base``
+    (a camera and where it comes from, such as a bag's camera_info) takes the
+    place of the data folder's camera file."""
     camera, recorded, source = D415, None, "the default camera (GMRPD's D415)"
+    if base is not None:
+        camera, source = base
     found = folder_camera(data_dir) if data_dir is not None and Path(data_dir).is_dir() else None
     if found is not None:
         camera, recorded, path = found
@@ -287,7 +292,7 @@ def resolve_camera(
             camera, recorded = read_camera_file(camera_arg)
             source = str(camera_arg)
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
-    sized = found is not None or bool(camera_arg)
+    sized = found is not None or bool(camera_arg) or base is not None
     resized = frame_size is not None and frame_size != (camera.width, camera.height)
     if not sized and (resized or {"fx", "fy", "cx", "cy"} & set(overrides)):
         # another camera than GMRPD's, known by its intrinsics only: nothing of the D415 but its

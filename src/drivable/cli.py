@@ -82,7 +82,7 @@ def _camera_given(args: argparse.Namespace, data_dir: Path) -> bool:
     return any(getattr(args, f) is not None for f in flags) or folder_camera(data_dir) is not None
 
 
-def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first_frame: Path | None):
+def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first_frame: Path | None, base=None):
     """The camera and geometry the flags, the data folder and its frames say."""
     from .cameras import parse_depth_noise, resolve_camera
     from .dataset import image_size
@@ -102,7 +102,7 @@ def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first_frame:
     size = image_size(first_frame) if first_frame is not None else None
     choice = resolve_camera(data_dir, camera_arg=args.camera, overrides=overrides,
                             crop=tuple(args.crop) if args.crop else None,
-                            proc_size=tuple(args.proc_size) if args.proc_size else None, frame_size=size)
+                            proc_size=tuple(args.proc_size) if args.proc_size else None, frame_size=size, base=base)
     if choice.warning:
         print(f"warning: {choice.warning}", file=sys.stderr)
     return choice
@@ -150,8 +150,8 @@ def _train_config(args: argparse.Namespace, model: str = TrainConfig.model) -> T
 
 
 def _parser_label(sub) -> None:
-    p = _command(sub, "label", help="label a GMRPD-layout folder with the self-supervised label generator")
-    p.add_argument("data_dir", type=Path, help="folder with rgb/ and depth_u16/ (GMRPD layout)")
+    p = _command(sub, "label", help="label a GMRPD-layout folder or a ROS bag with the self-supervised label generator")
+    p.add_argument("data_dir", type=Path, help="folder with rgb/ and depth_u16/ (GMRPD layout), or a ROS 1 / ROS 2 bag")
     p.add_argument("--out", type=Path, required=True, help="output folder (label/, and vis/ + stages/ with --vis)")
     p.add_argument("--mode", choices=sorted(MODES), default="default", help="label generator preset (%(default)s)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (%(default)s)")
@@ -161,20 +161,33 @@ def _parser_label(sub) -> None:
     p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_camera_flags(p)
+    _add_bag_flags(p)
+
+
+def _add_bag_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("recordings (ROS 1 .bag, ROS 2 bag folders)")
+    g.add_argument("--every", type=int, default=1, help="keep every N-th colour-depth pair")
+    g.add_argument("--start", type=float, default=None, metavar="S", help="seconds into the bag to start at")
+    g.add_argument("--end", type=float, default=None, metavar="S", help="seconds into the bag to stop at")
+    g.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    g.add_argument("--rgb-topic", default=None, help="colour topic (default: realsense-ros' and other drivers' names)")
+    g.add_argument("--depth-topic", default=None, help="depth topic registered to the colour image (default: as --rgb-topic)")
+    g.add_argument("--info-topic", default=None, help="the colour camera's camera_info (default: next to the colour topic)")
+    g.add_argument("--tolerance-ms", type=float, default=20.0, help="largest colour-depth stamp difference of a pair")
+
+
+def _open_bag(args: argparse.Namespace):
+    from .streams import open_bag
+
+    return open_bag(args.data_dir, rgb_topic=args.rgb_topic, depth_topic=args.depth_topic, info_topic=args.info_topic,
+                    tolerance_ms=args.tolerance_ms)
 
 
 def _parser_extract(sub) -> None:
     p = _command(sub, "extract", help="write a ROS 1 / ROS 2 bag's colour and registered depth as a GMRPD-layout folder")
-    p.add_argument("source", type=Path, help="a ROS 1 .bag, or a ROS 2 bag folder (sqlite3 or mcap)")
+    p.add_argument("data_dir", metavar="source", type=Path, help="a ROS 1 .bag, or a ROS 2 bag folder (sqlite3 or mcap)")
     p.add_argument("--out", type=Path, required=True, help="output folder: rgb/, depth_u16/, camera.json, timestamps.csv")
-    p.add_argument("--every", type=int, default=1, help="keep every N-th colour-depth pair")
-    p.add_argument("--start", type=float, default=None, metavar="S", help="seconds into the bag to start at")
-    p.add_argument("--end", type=float, default=None, metavar="S", help="seconds into the bag to stop at")
-    p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
-    p.add_argument("--rgb-topic", default=None, help="colour topic (default: realsense-ros' and other drivers' names)")
-    p.add_argument("--depth-topic", default=None, help="depth topic registered to the colour image (default: as --rgb-topic)")
-    p.add_argument("--info-topic", default=None, help="the colour camera's camera_info (default: next to the colour topic)")
-    p.add_argument("--tolerance-ms", type=float, default=20.0, help="largest colour-depth stamp difference of a pair")
+    _add_bag_flags(p)
     p.add_argument("--camera", default=None, metavar="FILE|PRESET", help="the camera, where the bag has no camera_info")
     p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -303,18 +316,36 @@ def _at_least_one(**values: float) -> None:
 
 def _cmd_label(args: argparse.Namespace) -> int:
     from .dataset import list_frames
-    from .labelling import LabelJob, label_dataset
+    from .labelling import LabelJob, label_dataset, label_stream
+    from .streams import is_bag
 
     _at_least_one(workers=args.workers)
-    refs = list_frames(args.data_dir, args.split)
-    choice = _camera_choice(args, args.data_dir, refs[0].rgb)
+    stream = _open_bag(args) if is_bag(args.data_dir) else None
+    if stream is not None:
+        bag_camera = stream.camera()
+        if bag_camera is None and args.camera is None and args.fx is None and args.focal is None:
+            raise UsageError(f"{args.data_dir}: no camera_info topic next to {stream.rgb_topic}; give --info-topic, --camera FILE|PRESET or --fx")
+        base = (bag_camera, f"{args.data_dir}:{stream.info_topic}") if bag_camera is not None else None
+        choice = _camera_choice(args, None, None, base=base)
+    else:
+        refs = list_frames(args.data_dir, args.split)
+        choice = _camera_choice(args, args.data_dir, refs[0].rgb)
     g = choice.geometry
     print(f"camera: {choice.camera.name} ({choice.source}); processing {g.crop_shape[1]}x{g.crop_shape[0]} "
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size)
+    if stream is not None:
+        t0 = time.perf_counter()
+        outcomes = label_stream(stream, job, every=args.every, start_s=args.start, end_s=args.end, max_frames=args.max_frames,
+                                progress=not args.quiet, overwrite=args.overwrite)
+        return _label_summary(args, outcomes, time.perf_counter() - t0)
     t0 = time.perf_counter()
     outcomes = label_dataset(args.data_dir, job, args.workers, args.split, progress=not args.quiet, overwrite=args.overwrite)
-    elapsed = time.perf_counter() - t0
+    return _label_summary(args, outcomes, time.perf_counter() - t0)
+
+
+def _label_summary(args: argparse.Namespace, outcomes: list, elapsed: float) -> int:
+    """What ``label`` did, frame problems on stderr; the exit status."""
     failed = [o for o in outcomes if o.failed]
     no_ground = [o for o in outcomes if o.status == "no_ground_line"]
     done = [o for o in outcomes if o.status == "done"]
@@ -380,7 +411,7 @@ def _cmd_extract(args: argparse.Namespace) -> int:
 
     camera = resolve_camera(None, camera_arg=args.camera).camera if args.camera else None
     t0 = time.perf_counter()
-    report = extract_bag(args.source, args.out, every=args.every, start_s=args.start, end_s=args.end, max_frames=args.max_frames,
+    report = extract_bag(args.data_dir, args.out, every=args.every, start_s=args.start, end_s=args.end, max_frames=args.max_frames,
                          rgb_topic=args.rgb_topic, depth_topic=args.depth_topic, info_topic=args.info_topic,
                          tolerance_ms=args.tolerance_ms, camera=camera, overwrite=args.overwrite, progress=not args.quiet)
     st = report.stats

@@ -20,13 +20,14 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from .cameras import write_camera_json
-from .dataset import DatasetError, FrameRef, list_frames, read_depth, read_rgb, write_json, write_png
+from .dataset import DatasetError, FrameRef, frame_stem, list_frames, read_depth, read_rgb, write_json, write_png
 from .outputs import open_output_dir
 from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeometry
 from .parallel import run_in_workers
 from .sslg import SSLGParams, generate_label, params_for_mode
 
-__all__ = ["LabelJob", "FrameOutcome", "label_frame", "label_frames", "label_dataset", "record_path", "job_settings"]
+__all__ = ["LabelJob", "FrameOutcome", "label_frame", "label_arrays", "label_frames", "label_dataset", "label_stream", "record_path",
+           "job_settings"]
 
 
 @dataclass(frozen=True)
@@ -64,31 +65,73 @@ def label_frame(ref: FrameRef, job: LabelJob) -> FrameOutcome:
     try:
         if ref.depth is None:
             raise DatasetError(f"{ref.rgb}: no matching depth image depth_u16/{ref.name}")
-        rgb = read_rgb(ref.rgb)
-        depth = job.camera.depth_to_mm(read_depth(ref.depth))
-        try:
-            result = generate_label(rgb, depth, job.resolved_params, job.camera, job.geometry)
-        except FrameError as exc:
-            raise DatasetError(f"{ref.rgb} / {ref.depth}: {exc}") from None
-        out = Path(job.out_dir)
-        write_png(out / "label" / ref.name, result.label)
-        if job.full_size:
-            write_png(out / "label_full" / ref.name, job.geometry.label_to_full(result.label))
-        if job.vis:
-            from .visualize import overlay, stage_figure
-
-            write_png(out / "vis" / ref.name, overlay(result.frame.rgb, result.label), rgb=True)
-            stage_figure(result, out / "stages" / ref.name, title=f"{ref.name} ({job.mode} mode)")
-        record = {"name": ref.name, "mode": job.mode, "rgb": str(ref.rgb), "depth": str(ref.depth), **result.summary()}
-        write_json(record_path(out, ref), record)  # last: it marks the frame as finished
-        return FrameOutcome(ref.name, result.status, result.message, time.perf_counter() - t0)
+        rgb, depth = read_rgb(ref.rgb), read_depth(ref.depth)
+        return label_arrays(ref.name, rgb, depth, job, {"rgb": str(ref.rgb), "depth": str(ref.depth)}, t0)
     except (DatasetError, OSError) as exc:
         return FrameOutcome(ref.name, "failed", str(exc), time.perf_counter() - t0)
+
+
+def label_arrays(name: str, rgb, depth, job: LabelJob, source: dict, t0: float | None = None) -> FrameOutcome:
+    """Label one frame given as arrays (depth in the camera's units) and write its
+    outputs, the JSON record (with ``source``: where the frame came from) last."""
+    t0 = time.perf_counter() if t0 is None else t0
+    depth = job.camera.depth_to_mm(depth)
+    try:
+        result = generate_label(rgb, depth, job.resolved_params, job.camera, job.geometry)
+    except FrameError as exc:
+        raise DatasetError(f"{source.get('rgb', name)}: {exc}") from None
+    out = Path(job.out_dir)
+    write_png(out / "label" / name, result.label)
+    if job.full_size:
+        write_png(out / "label_full" / name, job.geometry.label_to_full(result.label))
+    if job.vis:
+        from .visualize import overlay, stage_figure
+
+        write_png(out / "vis" / name, overlay(result.frame.rgb, result.label), rgb=True)
+        stage_figure(result, out / "stages" / name, title=f"{name} ({job.mode} mode)")
+    record = {"name": name, "mode": job.mode, **source, **result.summary()}
+    write_json(out / "label" / f"{frame_stem(name)}.json", record)  # last: it marks the frame as finished
+    return FrameOutcome(name, result.status, result.message, time.perf_counter() - t0)
 
 
 def record_path(out_dir: Path, ref: FrameRef) -> Path:
     """The frame's JSON record, written last by :func:`label_frame`."""
     return Path(out_dir) / "label" / f"{ref.stem}.json"
+
+
+def label_stream(stream, job: LabelJob, *, every: int = 1, start_s: float | None = None, end_s: float | None = None,
+                 max_frames: int | None = None, progress: bool = True, overwrite: bool = False) -> list[FrameOutcome]:
+    """Label a recorded stream (a :class:`~drivable.streams.BagStream`) frame by
+    frame, without extracting it first: the labels are those of ``drivable
+    extract`` then ``drivable label`` (frame names and the camera alike); each
+    record names the bag and the frame's stamp.  Resumes as :func:`label_dataset`."""
+    from tqdm import tqdm
+
+    from .parallel import Interrupted
+
+    settings = {**job_settings(job, stream.path), "rgb_topic": stream.rgb_topic, "depth_topic": stream.depth_topic,
+                "every": every, "start_s": start_s, "end_s": end_s, "max_frames": max_frames, "tolerance_ns": stream.tolerance_ns}
+    out = open_output_dir(job.out_dir, "label", settings, inputs=[stream.path], overwrite=overwrite)
+    write_camera_json(job.out_dir, job.camera, job.geometry)
+    outcomes: list[FrameOutcome] = []
+    frames = (f for f in stream.frames(start_s, end_s) if f.index % every == 0)
+    try:
+        for frame in tqdm(frames, desc=f"labelling ({job.mode})", unit="frame", disable=not progress, total=max_frames):
+            if out.resumed and (Path(job.out_dir) / "label" / f"{frame_stem(frame.name)}.json").is_file():
+                outcomes.append(FrameOutcome(frame.name, "done"))
+            else:
+                try:
+                    source = {"source": str(stream.path), "stamp_ns": frame.stamp_ns, "depth_stamp_ns": frame.depth_stamp_ns}
+                    outcomes.append(label_arrays(frame.name, frame.rgb, frame.depth_mm, job, source))
+                except (DatasetError, OSError) as exc:
+                    outcomes.append(FrameOutcome(frame.name, "failed", str(exc)))
+            if max_frames is not None and len(outcomes) >= max_frames:
+                break
+    except KeyboardInterrupt as exc:
+        raise Interrupted(f"labelling {stream.path}: stopped after {len(outcomes)} frames; their outputs are complete, "
+                          "re-run the same command to do the rest", getattr(exc, "signum", None)) from None
+    outcomes += [FrameOutcome(p, "failed", p) for p in stream.stats.undecodable]
+    return outcomes
 
 
 def job_settings(job: LabelJob, data_dir: str | Path) -> dict:
