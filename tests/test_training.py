@@ -160,3 +160,28 @@ def test_checkpoints_are_data_init_weights_copy_and_resume_refuses_other_setting
     assert not marker.exists()
     with pytest.raises(DatasetError, match="other settings.*lr"):
         train(tiny_data, "manual", tmp_path / "run", replace(SMALL, epochs=2, lr=0.5), resume=True, progress=False)
+
+
+def test_the_readmes_onnxruntime_lines_run_an_exported_model_without_drivable(tiny_data, tmp_path, monkeypatch):
+    import re
+    import shutil
+
+    from drivable.nets.predict import prepare_inputs
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    code = re.search(r"<!-- onnx-example -->\s*```python\n(.*?)```", readme, re.S).group(1)
+    assert len(code.strip().splitlines()) <= 12
+    ck = train(tiny_data, "manual", tmp_path / "run", replace(SMALL, epochs=1), progress=False).last_checkpoint
+    export_onnx(ck, tmp_path / "model.onnx")
+    name = sorted((tiny_data / "rgb").iterdir())[0].name
+    for sub in ("rgb", "depth_u16"):
+        (tmp_path / sub).mkdir()
+        shutil.copy(tiny_data / sub / name, tmp_path / sub / "frame.png")
+    monkeypatch.chdir(tmp_path)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)  # noqa: S102 - the README's own lines
+    model, meta = load_checkpoint(ck)
+    rgb, depth = read_rgb(tiny_data / "rgb" / name), read_depth(tiny_data / "depth_u16" / name)
+    with torch.no_grad():
+        want = model(*prepare_inputs(rgb, depth, meta)).argmax(1)[0].numpy()
+    assert scope["label"].shape == want.shape and (scope["label"] == want).mean() > 0.999

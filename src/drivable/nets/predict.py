@@ -211,15 +211,40 @@ def export_onnx(
     }
 
 
+DEPTH_CHANNELS = {
+    "metric": "depth_mm * drivable.depth_gain where drivable.depth_valid_mm[0] <= depth_mm <= [1] and depth_mm > 0, else 0",
+    "disparity": "the label generator's virtual disparity (drivable.geometry.disparity_camera) * drivable.depth_gain, 0 where invalid",
+    "normalised": "depth_mm / the frame's largest valid depth, 0 where invalid (GMRPD's depth_u8 / 255)",
+}
+"""What the ``depth`` input holds, per depth input (``drivable.depth_channel`` of an exported model)."""
+
+
 def _onnx_metadata(meta: dict) -> dict[str, str]:
+    """The ``drivable.*`` properties of an exported model: all a runtime needs to
+    prepare a frame (crop, size, normalisation, depth channel) and read the output."""
+    from .checkpoint import DISPARITY_SCALE_PX, METRIC_SCALE_MM
+
     record = meta_camera_record(meta)
+    camera = camera_of(meta)
+    h, w = meta["input_size"]
+    inputs = [{"name": "rgb", "shape": [1, 3, h, w], "dtype": "float32"}]
+    if meta["model"] != "segnet":
+        inputs.append({"name": "depth", "shape": [1, 1, h, w], "dtype": "float32"})
+    gain = {"metric": 1.0 / METRIC_SCALE_MM, "disparity": 1.0 / DISPARITY_SCALE_PX}.get(meta["depth_input"], 1.0)
     return {
         "drivable.camera": json.dumps(record["camera"]),
         "drivable.geometry": json.dumps(record["geometry"]),
+        "drivable.inputs": json.dumps(inputs),
+        "drivable.output": json.dumps({"name": "logits", "shape": [1, len(meta["class_names"]), h, w], "classes": "argmax over axis 1"}),
         "drivable.input_size": json.dumps(meta["input_size"]),
         "drivable.depth_input": meta["depth_input"],
+        "drivable.depth_channel": DEPTH_CHANNELS[meta["depth_input"]],
+        "drivable.depth_gain": repr(gain),
+        "drivable.depth_valid_mm": json.dumps([camera.min_depth_mm, camera.max_depth_mm]),
+        "drivable.depth_units_mm": repr(camera.depth_scale_mm),
         "drivable.rgb_mean": json.dumps(meta["rgb_mean"]),
         "drivable.rgb_std": json.dumps(meta["rgb_std"]),
+        "drivable.rgb": "RGB order, the crop resized with area averaging, / 255, minus rgb_mean, over rgb_std; depth resized nearest",
         "drivable.class_names": json.dumps(meta["class_names"]),
         "drivable.model": f"{meta['model']}:{meta['width']}",
     }
