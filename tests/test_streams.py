@@ -107,3 +107,22 @@ def test_label_reads_a_bag_directly_with_the_labels_of_extracting_first(tmp_path
     bare = write_bag(tmp_path / "bare.bag", frames[:1], kind="ros1", info=False)
     assert main(["label", str(bare), "--out", str(tmp_path / "o")]) == 2
     assert "no camera_info" in capsys.readouterr().err
+
+
+def test_predict_reads_a_bag_directly_with_the_labels_of_extracting_first(tmp_path):
+    torch = pytest.importorskip("torch")  # noqa: F841
+    from drivable.nets.config import DataConfig, TrainConfig
+    from drivable.nets.train import train
+    from drivable.synth import generate_dataset
+
+    generate_dataset(tmp_path / "synth", 4, seed=2, progress=False)
+    cfg = TrainConfig(model="fastrgbd", width=0.25, data=DataConfig(size=(32, 48)), epochs=1)
+    ck = train(tmp_path / "synth", "manual", tmp_path / "run", cfg, progress=False).last_checkpoint
+    frames = [(*scene_frame(k)[:2], 10**9 + k * PERIOD) for k in range(2)]
+    bag = write_bag(tmp_path / "drive", frames, fx=1367.665)
+    assert main(["extract", str(bag), "--out", str(tmp_path / "frames"), "--quiet"]) == 0
+    assert main(["predict", str(tmp_path / "frames"), "--checkpoint", str(ck), "--out", str(tmp_path / "p1"), "--quiet"]) == 0
+    assert main(["predict", str(bag), "--checkpoint", str(ck), "--out", str(tmp_path / "p2"), "--quiet"]) == 0
+    for k in range(2):
+        name = f"frame{k:06d}.png"
+        assert (tmp_path / "p1" / "label" / name).read_bytes() == (tmp_path / "p2" / "label" / name).read_bytes()

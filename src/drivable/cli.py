@@ -73,13 +73,19 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
                    help="processing size (default: 640 wide, the aspect kept)")
 
 
+CAMERA_FLAGS = ("camera", "fx", "fy", "focal", "cx", "cy", "baseline", "depth_scale", "min_depth_mm", "max_depth_mm",
+                "depth_noise", "crop", "proc_size")
+
+
+def _camera_flags_given(args: argparse.Namespace) -> bool:
+    return any(getattr(args, f) is not None for f in CAMERA_FLAGS)
+
+
 def _camera_given(args: argparse.Namespace, data_dir: Path) -> bool:
     """Whether the flags or the data folder say which camera took the frames."""
     from .cameras import folder_camera
 
-    flags = ("camera", "fx", "fy", "focal", "cx", "cy", "baseline", "depth_scale", "min_depth_mm", "max_depth_mm",
-             "depth_noise", "crop", "proc_size")
-    return any(getattr(args, f) is not None for f in flags) or folder_camera(data_dir) is not None
+    return _camera_flags_given(args) or folder_camera(data_dir) is not None
 
 
 def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first_frame: Path | None, base=None):
@@ -243,14 +249,15 @@ def _parser_nets(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
     p = _command(sub, "predict", help="label frames with a trained network (same format as 'drivable label')")
-    p.add_argument("data_dir", type=Path)
+    p.add_argument("data_dir", type=Path, help="a GMRPD-layout folder, or a ROS 1 / ROS 2 bag")
     p.add_argument("--checkpoint", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--vis", action="store_true", help="also write overlays (vis/)")
     p.add_argument("--split", choices=["train", "val", "test"], default=None, help="predict only the frames of this split list")
     p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    _add_camera_flags(p, "the data folder's camera.json / camera.yaml, else the checkpoint's camera")
+    _add_camera_flags(p, "the data folder's camera.json / camera.yaml (a bag's camera_info), else the checkpoint's camera")
+    _add_bag_flags(p)
 
     p = _command(sub, "experiment", help="the paper's Table I: networks trained on SSLG and on manual labels")
     p.add_argument("data_dir", type=Path, help="GMRPD-layout folder with hand labels (train/val/test lists, or split 60/20/20)")
@@ -475,15 +482,28 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _cmd_predict(args: argparse.Namespace) -> int:
     from .dataset import list_frames
-    from .nets.predict import predict_folder
+    from .nets.predict import predict_folder, predict_stream
+    from .streams import is_bag
 
-    camera = geometry = None
-    if _camera_given(args, args.data_dir):
-        choice = _camera_choice(args, args.data_dir, list_frames(args.data_dir, args.split)[0].rgb)
-        camera, geometry = choice.camera, choice.geometry
-        print(f"camera: {camera.name} ({choice.source})")
-    failed = predict_folder(args.checkpoint, args.data_dir, args.out, args.vis, progress=not args.quiet,
-                            camera=camera, geometry=geometry, split=args.split, overwrite=args.overwrite)
+    camera = geometry = stream = None
+    if is_bag(args.data_dir):
+        stream = _open_bag(args)
+        bag_camera = stream.camera()
+        if bag_camera is not None or _camera_flags_given(args):
+            base = (bag_camera, f"{args.data_dir}:{stream.info_topic}") if bag_camera is not None else None
+            choice = _camera_choice(args, None, None, base=base)
+            camera, geometry = choice.camera, choice.geometry
+            print(f"camera: {camera.name} ({choice.source})")
+        failed = predict_stream(args.checkpoint, stream, args.out, vis=args.vis, progress=not args.quiet, camera=camera,
+                                geometry=geometry, every=args.every, start_s=args.start, end_s=args.end,
+                                max_frames=args.max_frames, overwrite=args.overwrite)
+    else:
+        if _camera_given(args, args.data_dir):
+            choice = _camera_choice(args, args.data_dir, list_frames(args.data_dir, args.split)[0].rgb)
+            camera, geometry = choice.camera, choice.geometry
+            print(f"camera: {camera.name} ({choice.source})")
+        failed = predict_folder(args.checkpoint, args.data_dir, args.out, args.vis, progress=not args.quiet,
+                                camera=camera, geometry=geometry, split=args.split, overwrite=args.overwrite)
     for name, msg in failed:
         print(f"FAILED {name}: {msg}", file=sys.stderr)
     print(f"labels in {args.out / 'label'}; {len(failed)} failed")

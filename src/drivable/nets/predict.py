@@ -17,14 +17,14 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from ..dataset import DatasetError, list_frames, read_depth, read_rgb, write_json, write_png
+from ..dataset import DatasetError, frame_stem, list_frames, read_depth, read_rgb, write_json, write_png
 from ..outputs import open_output_dir
 from ..parallel import Interrupted
 from ..geometry import CameraModel, FrameError, FrameGeometry, check_rgbd
 from .config import EXPORT_TOLERANCE
 from .checkpoint import camera_of, frame_inputs, geometry_of, input_tensors, load_checkpoint, meta_camera_record, normalise_rgb
 
-__all__ = ["load_checkpoint", "prepare_inputs", "predict_label", "predict_folder", "export_onnx"]
+__all__ = ["load_checkpoint", "prepare_inputs", "predict_label", "predict_folder", "predict_stream", "export_onnx"]
 
 
 def prepare_inputs(
@@ -100,24 +100,65 @@ def predict_folder(
 
 def _predict_frames(todo, model, meta, camera, geometry, out: Path, vis: bool, progress: bool, finished: list, failed: list) -> None:
     """Predict and write each frame; appends to ``finished`` and ``failed`` as it goes."""
-    from ..visualize import overlay
-
     for ref in tqdm(todo, desc=f"predicting ({meta['model']})", unit="frame", disable=not progress):
         try:
             if ref.depth is None:
                 raise DatasetError(f"{ref.rgb}: no matching depth image depth_u16/{ref.name}")
-            rgb, depth = read_rgb(ref.rgb), camera.depth_to_mm(read_depth(ref.depth))
-            label = predict_label(model, meta, rgb, depth, camera, geometry)
-            write_png(out / "label" / ref.name, label)
-            if vis:
-                write_png(out / "vis" / ref.name, overlay(geometry.area_to_proc(rgb), label), rgb=True)
-            record = {"name": ref.name, "model": f"{meta['model']}:{meta['width']}", "rgb": str(ref.rgb), "depth": str(ref.depth)}
-            write_json(out / "label" / f"{ref.stem}.json", record)  # last: it marks the frame as finished
+            rgb, depth = read_rgb(ref.rgb), read_depth(ref.depth)
+            _predict_one(ref.name, rgb, depth, model, meta, camera, geometry, out, vis, {"rgb": str(ref.rgb), "depth": str(ref.depth)})
         except DatasetError as exc:
             failed.append((ref.name, f"{ref.rgb}: {exc}" if str(ref.rgb) not in str(exc) else str(exc)))
         except OSError as exc:
             failed.append((ref.name, str(exc)))
         finished.append(ref.name)
+
+
+def _predict_one(name: str, rgb, depth, model, meta, camera, geometry, out: Path, vis: bool, source: dict) -> None:
+    """One frame's label (and overlay), then its record, written last."""
+    from ..visualize import overlay
+
+    label = predict_label(model, meta, rgb, camera.depth_to_mm(depth), camera, geometry)
+    write_png(out / "label" / name, label)
+    if vis:
+        write_png(out / "vis" / name, overlay(geometry.area_to_proc(rgb), label), rgb=True)
+    record = {"name": name, "model": f"{meta['model']}:{meta['width']}", **source}
+    write_json(out / "label" / f"{frame_stem(name)}.json", record)  # last: it marks the frame as finished
+
+
+def predict_stream(
+    checkpoint: str | Path, stream, out_dir: str | Path, *, vis: bool = False, progress: bool = True,
+    camera: CameraModel | None = None, geometry: FrameGeometry | None = None, every: int = 1,
+    start_s: float | None = None, end_s: float | None = None, max_frames: int | None = None, overwrite: bool = False,
+) -> list[tuple[str, str]]:
+    """:func:`predict_folder` for a recorded stream (a :class:`~drivable.streams.BagStream`),
+    frame by frame: the labels of extracting first; records name the bag and stamps."""
+    from ..cameras import write_camera_json
+
+    model, meta = load_checkpoint(checkpoint)
+    camera, geometry = camera or camera_of(meta), geometry or geometry_of(meta)
+    settings = {"source": str(Path(stream.path).resolve()), "rgb_topic": stream.rgb_topic, "depth_topic": stream.depth_topic,
+                "checkpoint": str(Path(checkpoint).resolve()), "checkpoint_sha256": _sha256(checkpoint), "camera": camera.as_dict(),
+                "geometry": asdict(geometry), "vis": vis, "every": every, "start_s": start_s, "end_s": end_s, "max_frames": max_frames}
+    opened = open_output_dir(out_dir, "predict", settings, inputs=[stream.path, checkpoint], overwrite=overwrite)
+    write_camera_json(opened.path, camera, geometry)
+    failed: list[tuple[str, str]] = []
+    count = 0
+    frames = (f for f in stream.frames(start_s, end_s) if f.index % every == 0)
+    try:
+        for f in tqdm(frames, desc=f"predicting ({meta['model']})", unit="frame", disable=not progress, total=max_frames):
+            if not (opened.resumed and (opened.path / "label" / f"{frame_stem(f.name)}.json").is_file()):
+                try:
+                    _predict_one(f.name, f.rgb, f.depth_mm, model, meta, camera, geometry, opened.path, vis,
+                                 {"source": str(stream.path), "stamp_ns": f.stamp_ns, "depth_stamp_ns": f.depth_stamp_ns})
+                except (DatasetError, OSError) as exc:
+                    failed.append((f.name, str(exc)))
+            count += 1
+            if max_frames is not None and count >= max_frames:
+                break
+    except KeyboardInterrupt as exc:
+        raise Interrupted(f"predicting {stream.path}: stopped after {count} frames; their outputs are complete, "
+                          "re-run the same command to do the rest", getattr(exc, "signum", None)) from None
+    return failed + [(p, p) for p in stream.stats.undecodable]
 
 
 def _sha256(path: str | Path) -> str:
