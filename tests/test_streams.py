@@ -126,3 +126,36 @@ def test_predict_reads_a_bag_directly_with_the_labels_of_extracting_first(tmp_pa
     for k in range(2):
         name = f"frame{k:06d}.png"
         assert (tmp_path / "p1" / "label" / name).read_bytes() == (tmp_path / "p2" / "label" / name).read_bytes()
+
+
+def test_an_unsupported_encoding_is_named_and_the_rest_is_kept(tmp_path, capsys):
+    frames = _frames(3)
+    bag = write_bag(tmp_path / "b", frames)
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    Image, Header, Time = (store.types[n] for n in ("sensor_msgs/msg/Image", "std_msgs/msg/Header", "builtin_interfaces/msg/Time"))
+    odd = tmp_path / "odd"
+    with Writer(odd, version=8) as w:  # the same frames, the colour of the second in YUV
+        c_rgb = w.add_connection("/camera/color/image_raw", Image.__msgtype__, typestore=store)
+        c_d = w.add_connection("/camera/aligned_depth_to_color/image_raw", Image.__msgtype__, typestore=store)
+        for k, (rgb, depth, t) in enumerate(frames):
+            hdr = Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="cam")
+            enc = "yuv422" if k == 1 else "rgb8"
+            w.write(c_rgb, t, store.serialize_cdr(Image(header=hdr, height=48, width=64, encoding=enc, is_bigendian=0, step=192,
+                                                        data=np.frombuffer(rgb.tobytes(), np.uint8)), Image.__msgtype__))
+            w.write(c_d, t, store.serialize_cdr(Image(header=hdr, height=48, width=64, encoding="16UC1", is_bigendian=0, step=128,
+                                                      data=np.frombuffer(depth.tobytes(), np.uint8)), Image.__msgtype__))
+    out = tmp_path / "frames"
+    assert main(["extract", str(odd), "--out", str(out), "--camera", str(_camera_file(tmp_path)), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "unsupported image encoding 'yuv422'" in err
+    assert len(list_frames(out)) == 2
+    assert bag.exists()
+
+
+def _camera_file(tmp_path):
+    path = tmp_path / "camera.json"
+    path.write_text(json.dumps({"fx": 500.0, "width": 64, "height": 48}))
+    return path

@@ -342,6 +342,9 @@ def _cmd_label(args: argparse.Namespace) -> int:
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size)
     if stream is not None:
+        if args.workers > 1:
+            print("note: a bag is labelled in one process (--workers applies to folders)", file=sys.stderr)
+            args.workers = 1
         t0 = time.perf_counter()
         outcomes = label_stream(stream, job, every=args.every, start_s=args.start, end_s=args.end, max_frames=args.max_frames,
                                 progress=not args.quiet, overwrite=args.overwrite)
