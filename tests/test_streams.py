@@ -159,3 +159,45 @@ def _camera_file(tmp_path):
     path = tmp_path / "camera.json"
     path.write_text(json.dumps({"fx": 500.0, "width": 64, "height": 48}))
     return path
+
+
+def test_run_segments_a_bag_online_as_label_does_and_drops_late_frames(tmp_path, capsys):
+    frames = [(*scene_frame(k % 2)[:2], 10**9 + k * PERIOD) for k in range(4)]
+    bag = write_bag(tmp_path / "drive", frames, fx=1367.665)
+    assert main(["label", str(bag), "--out", str(tmp_path / "labels"), "--quiet"]) == 0
+    assert main(["run", str(bag), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "4 frames (sslg)" in printed and "fps, latency median" in printed and "0 dropped" in printed
+    for k in range(4):
+        name = f"frame{k:06d}.png"
+        assert (tmp_path / "run" / "label" / name).read_bytes() == (tmp_path / "labels" / "label" / name).read_bytes()
+        assert json.loads((tmp_path / "run" / "label" / f"frame{k:06d}.json").read_text())["latency_ms"] > 0
+    # recorded at 200 frames/s, paced at that rate: the label generator cannot keep up and drops
+    fast = write_bag(tmp_path / "fast.bag", [(*scene_frame(0)[:2], 10**9 + k * 5 * 10**6) for k in range(12)], fx=1367.665, kind="ros1")
+    assert main(["run", str(fast), "--realtime", "--quiet"]) == 0
+    line = capsys.readouterr().out
+    dropped = int(line.split(" dropped")[0].rsplit(" ", 1)[1])
+    assert dropped > 0 and f"{12 - dropped} frames" in line
+
+
+def test_run_with_an_onnx_model_needs_no_pytorch(tmp_path):
+    import subprocess
+    import sys
+
+    pytest.importorskip("torch")
+    from drivable.nets.config import DataConfig, TrainConfig
+    from drivable.nets.predict import export_onnx
+    from drivable.nets.train import train
+    from drivable.synth import generate_dataset
+
+    generate_dataset(tmp_path / "synth", 4, seed=2, progress=False)
+    cfg = TrainConfig(model="fastrgbd", width=0.25, data=DataConfig(size=(32, 48)), epochs=1)
+    ck = train(tmp_path / "synth", "manual", tmp_path / "tr", cfg, progress=False).last_checkpoint
+    export_onnx(ck, tmp_path / "m.onnx")
+    bag = write_bag(tmp_path / "drive", [(*scene_frame(0)[:2], 10**9 + k * PERIOD) for k in range(2)], fx=1367.665)
+    code = ("import sys; from drivable.cli import main; "
+            f"rc = main(['run', {str(bag)!r}, '--engine', {str(tmp_path / 'm.onnx')!r}, '--out', {str(tmp_path / 'o')!r}, '--quiet']); "
+            "assert 'torch' not in sys.modules, 'PyTorch was imported'; sys.exit(rc)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "2 frames" in done.stdout and (tmp_path / "o" / "label" / "frame000001.png").is_file()

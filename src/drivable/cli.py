@@ -8,6 +8,7 @@
     drivable train DATA_DIR --labels L --out RUN     train a segmentation network
     drivable predict DATA_DIR --checkpoint CK --out OUT_DIR
     drivable export CHECKPOINT MODEL.onnx            ONNX, checked against PyTorch
+    drivable run BAG [--engine sslg|CK.pt|M.onnx]    online segmentation of a recording (fps, latency)
     drivable experiment DATA_DIR --out DIR           the paper's Table I
 
 ``drivable COMMAND --help`` lists every option with its default.  Exit status:
@@ -30,7 +31,7 @@ from pathlib import Path
 from typing import get_args
 
 from . import __version__
-from .dataset import DatasetError, write_json
+from .dataset import DatasetError, write_json, write_png
 from .cameras import CAMERAS
 from .parallel import Interrupted, stop_on_sigterm
 from .nets.config import EXPORT_TOLERANCE, ClassWeighting, DataConfig, DepthInput, LRSchedule, TrainConfig
@@ -199,6 +200,19 @@ def _parser_extract(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _parser_run(sub) -> None:
+    p = _command(sub, "run", help="online segmentation of a recording: the label generator or a network, with fps and latency")
+    p.add_argument("data_dir", metavar="source", type=Path, help="a ROS 1 / ROS 2 bag, or a GMRPD-layout folder")
+    p.add_argument("--engine", default="sslg", help="'sslg' (the label generator), a checkpoint .pt, or an exported .onnx (onnxruntime only)")
+    p.add_argument("--mode", choices=sorted(MODES), default="default", help="label generator preset of --engine sslg")
+    p.add_argument("--out", type=Path, default=None, help="write each result (label/NAME.png and its record) here")
+    p.add_argument("--realtime", action="store_true", help="pace frames at their recorded stamps; drop late frames instead of queueing")
+    p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
+    p.add_argument("--quiet", action="store_true", help="no status line")
+    _add_camera_flags(p, "a bag's camera_info or the folder's camera.json; for a network, else its own")
+    _add_bag_flags(p)
+
+
 def _parser_synth_demo(sub) -> None:
     from .demo import DemoSettings
     from .synth import SynthConfig
@@ -292,6 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _parser_label(sub)
     _parser_extract(sub)
+    _parser_run(sub)
     _parser_synth_demo(sub)
     _parser_nets(sub)
     p = _command(sub, "evaluate", help="score predicted labels against hand labels (Table I)")
@@ -535,6 +550,77 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_source(args: argparse.Namespace):
+    """The frames of ``run``'s source and the camera choice they carry (None: the engine's own)."""
+    from .dataset import list_frames, read_depth, read_rgb
+    from .streams import RGBDFrame, is_bag
+
+    if is_bag(args.data_dir):
+        stream = _open_bag(args)
+        cam = stream.camera()
+        choice = _camera_choice(args, None, None, base=(cam, f"{args.data_dir}:{stream.info_topic}")) if cam or _camera_flags_given(args) else None
+        frames = (f for f in stream.frames(args.start, args.end) if f.index % args.every == 0)
+        return frames, choice, stream.stats
+    refs = list_frames(args.data_dir)
+    choice = _camera_choice(args, args.data_dir, refs[0].rgb) if _camera_given(args, args.data_dir) else None
+    frames = (RGBDFrame(k, read_rgb(r.rgb), read_depth(r.depth), int(k * 1e9 / 30), int(k * 1e9 / 30))
+              for k, r in enumerate(refs) if r.depth is not None and k % args.every == 0)
+    return frames, choice, None
+
+
+def _run_engine(args: argparse.Namespace, choice):
+    """The engine ``--engine`` names, and the camera and geometry of its outputs."""
+    from .geometry import D415, GMRPD_GEOMETRY
+    from .runtime import OnnxEngine, sslg_engine
+
+    camera, geometry = (choice.camera, choice.geometry) if choice is not None else (None, None)
+    if args.engine == "sslg":
+        camera, geometry = camera or D415, geometry or GMRPD_GEOMETRY
+        return sslg_engine(camera, geometry, args.mode), camera, geometry
+    if args.engine.endswith(".onnx"):
+        engine = OnnxEngine(args.engine, camera, geometry)
+        return engine, engine.camera, engine.geometry
+    from .nets.checkpoint import camera_of, geometry_of, load_checkpoint
+    from .nets.predict import predict_label
+
+    model, meta = load_checkpoint(args.engine)
+    camera, geometry = camera or camera_of(meta), geometry or geometry_of(meta)
+    return (lambda rgb, depth: (predict_label(model, meta, rgb, camera.depth_to_mm(depth), camera, geometry), {"model": meta["model"]}),
+            camera, geometry)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from .cameras import write_camera_json
+    from .outputs import open_output_dir
+    from .runtime import run_frames
+
+    frames, choice, bag_stats = _run_source(args)
+    engine, camera, geometry = _run_engine(args, choice)
+    on_result = None
+    if args.out is not None:
+        settings = {"source": str(args.data_dir.resolve()), "engine": args.engine, "mode": args.mode, "camera": camera.as_dict(),
+                    "geometry": asdict(geometry), "realtime": args.realtime, "every": args.every}
+        out = open_output_dir(args.out, "run", settings, inputs=[args.data_dir] + ([] if args.engine == "sslg" else [args.engine]),
+                              overwrite=args.overwrite).path
+        write_camera_json(out, camera, geometry)
+
+        def on_result(frame, label, record, latency):
+            write_png(out / "label" / frame.name, label)
+            write_json(out / "label" / f"{Path(frame.name).stem}.json",
+                       {"name": frame.name, "stamp_ns": frame.stamp_ns, "latency_ms": round(latency, 2), **record})
+
+    status = None if args.quiet else (lambda st: print(f"\r{st.line()}   ", end="", file=sys.stderr, flush=True))
+    stats = run_frames(frames, engine, realtime=args.realtime, on_result=on_result, on_status=status)
+    if status is not None:
+        print(file=sys.stderr)
+    for problem in (bag_stats.undecodable if bag_stats else []):
+        print(f"FAILED {problem}", file=sys.stderr)
+    print(f"{stats.processed} frames ({args.engine}{', paced at the recorded rate' if args.realtime else ''}): {stats.line()}")
+    return 1 if bag_stats and bag_stats.undecodable else 0
+
+
 HANDLERS = {
     "label": _cmd_label,
     "extract": _cmd_extract,
@@ -544,6 +630,7 @@ HANDLERS = {
     "train": _cmd_train,
     "predict": _cmd_predict,
     "export": _cmd_export,
+    "run": _cmd_run,
     "experiment": _cmd_experiment,
 }
 
