@@ -201,3 +201,28 @@ def test_run_with_an_onnx_model_needs_no_pytorch(tmp_path):
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "2 frames" in done.stdout and (tmp_path / "o" / "label" / "frame000001.png").is_file()
+
+
+def test_run_writes_a_results_bag_that_rosbags_reads(tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    frames = [(*scene_frame(k % 2)[:2], 10**9 + k * PERIOD) for k in range(3)]
+    bag = write_bag(tmp_path / "drive", frames, fx=1367.665)
+    assert main(["run", str(bag), "--out", str(tmp_path / "run"), "--out-bag", str(tmp_path / "results"), "--quiet"]) == 0
+    with AnyReader([tmp_path / "results"], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+        assert topics == {"/drivable/label": 3, "/drivable/overlay": 3, "/drivable/anomalies": 3}
+        got = {}
+        for conn, t, raw in reader.messages():
+            got.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
+    msg = got["/drivable/label"][1][1]
+    label = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width)
+    from drivable.dataset import read_label
+
+    assert np.array_equal(label, read_label(tmp_path / "run" / "label" / "frame000001.png"))
+    assert [t for t, _ in got["/drivable/label"]] == [f[2] for f in frames]
+    anomalies = json.loads(got["/drivable/anomalies"][0][1].data)
+    assert [a["class"] for a in anomalies] == ["small"]  # the 12 cm box
+    assert not list(tmp_path.glob(".results.*.tmp"))
+    assert main(["run", str(bag), "--out-bag", str(tmp_path / "results"), "--quiet"]) == 2  # never over an existing bag

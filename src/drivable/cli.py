@@ -206,6 +206,8 @@ def _parser_run(sub) -> None:
     p.add_argument("--engine", default="sslg", help="'sslg' (the label generator), a checkpoint .pt, or an exported .onnx (onnxruntime only)")
     p.add_argument("--mode", choices=sorted(MODES), default="default", help="label generator preset of --engine sslg")
     p.add_argument("--out", type=Path, default=None, help="write each result (label/NAME.png and its record) here")
+    p.add_argument("--out-bag", type=Path, default=None, metavar="BAG",
+                   help="also write a ROS 2 bag of /drivable/label, /drivable/overlay and /drivable/anomalies, stamped like the frames")
     p.add_argument("--realtime", action="store_true", help="pace frames at their recorded stamps; drop late frames instead of queueing")
     p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--quiet", action="store_true", help="no status line")
@@ -589,6 +591,25 @@ def _run_engine(args: argparse.Namespace, choice):
             camera, geometry)
 
 
+def _run_bag_output(args: argparse.Namespace, geometry, on_result):
+    """``--out-bag``: a results bag, and ``on_result`` extended to write into it."""
+    if args.out_bag is None:
+        return on_result, None
+    from .outputs import refuse_inputs
+    from .streams import ResultBag
+    from .visualize import overlay
+
+    refuse_inputs(args.out_bag, [args.data_dir])
+    bag = ResultBag(args.out_bag)
+
+    def both(frame, label, record, latency):
+        if on_result is not None:
+            on_result(frame, label, record, latency)
+        bag.write(frame.stamp_ns, label, overlay(geometry.area_to_proc(frame.rgb), label), record.get("anomalies", []))
+
+    return both, bag
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
@@ -611,8 +632,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
             write_json(out / "label" / f"{Path(frame.name).stem}.json",
                        {"name": frame.name, "stamp_ns": frame.stamp_ns, "latency_ms": round(latency, 2), **record})
 
+    on_result, bag = _run_bag_output(args, geometry, on_result)
     status = None if args.quiet else (lambda st: print(f"\r{st.line()}   ", end="", file=sys.stderr, flush=True))
-    stats = run_frames(frames, engine, realtime=args.realtime, on_result=on_result, on_status=status)
+    try:
+        stats = run_frames(frames, engine, realtime=args.realtime, on_result=on_result, on_status=status)
+    finally:
+        if bag is not None:
+            bag.close()  # what was done is kept, under its name
+    if bag is not None:
+        print(f"results bag: {args.out_bag}")
     if status is not None:
         print(file=sys.stderr)
     for problem in (bag_stats.undecodable if bag_stats else []):

@@ -31,6 +31,7 @@ __all__ = [
     "StreamStats",
     "ExtractReport",
     "extract_bag",
+    "ResultBag",
     "BagStream",
     "is_bag",
     "open_bag",
@@ -399,3 +400,59 @@ def _write_frames(frames, stats: StreamStats, out, cam: CameraModel, source, max
         if max_frames is not None and len(rows) - 1 >= max_frames:
             break
     return rows, written, kept
+
+
+class ResultBag:
+    """A ROS 2 bag (sqlite3) of online results, stamped like their source frames:
+    ``/drivable/label`` (mono8, 0 unknown / 1 drivable / 2 anomaly),
+    ``/drivable/overlay`` (rgb8) and ``/drivable/anomalies`` (``std_msgs/String``,
+    JSON: box, distance, height and class of each).  Written into a temporary
+    folder beside ``path`` and renamed when closed, so a stopped run leaves no
+    half-written bag under the name.  rosbags and ``ros2 bag play`` read it."""
+
+    TOPICS = ("/drivable/label", "/drivable/overlay", "/drivable/anomalies")
+
+    def __init__(self, path: str | Path) -> None:
+        import tempfile
+
+        from rosbags.rosbag2 import Writer
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise DatasetError(f"{self.path}: exists; choose a new name for the results bag")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent))
+        self._store = get_typestore(Stores.ROS2_HUMBLE)
+        self._writer = Writer(self._tmp / "bag", version=8)
+        self._writer.open()
+        t = self._store.types
+        self._image, self._string = t["sensor_msgs/msg/Image"], t["std_msgs/msg/String"]
+        self._header, self._time = t["std_msgs/msg/Header"], t["builtin_interfaces/msg/Time"]
+        self._conns = [self._writer.add_connection(name, msgtype, typestore=self._store)
+                       for name, msgtype in zip(self.TOPICS, (self._image.__msgtype__, self._image.__msgtype__, self._string.__msgtype__))]
+
+    def _img(self, stamp_ns: int, img: np.ndarray, encoding: str):
+        header = self._header(stamp=self._time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9), frame_id="camera")
+        channels = 1 if img.ndim == 2 else img.shape[2]
+        return self._image(header=header, height=img.shape[0], width=img.shape[1], encoding=encoding, is_bigendian=0,
+                           step=img.shape[1] * channels, data=np.frombuffer(np.ascontiguousarray(img).tobytes(), np.uint8))
+
+    def write(self, stamp_ns: int, label: np.ndarray, overlay: np.ndarray, anomalies: list) -> None:
+        import json
+
+        ser = self._store.serialize_cdr
+        self._writer.write(self._conns[0], stamp_ns, ser(self._img(stamp_ns, label, "mono8"), self._image.__msgtype__))
+        self._writer.write(self._conns[1], stamp_ns, ser(self._img(stamp_ns, overlay, "rgb8"), self._image.__msgtype__))
+        text = json.dumps(anomalies)
+        self._writer.write(self._conns[2], stamp_ns, ser(self._string(data=text), self._string.__msgtype__))
+
+    def close(self, keep: bool = True) -> None:
+        """Finish the bag and give it its name (``keep=False``: discard it)."""
+        import os
+        import shutil
+
+        self._writer.close()
+        if keep:
+            os.replace(self._tmp / "bag", self.path)
+        shutil.rmtree(self._tmp, ignore_errors=True)
