@@ -356,9 +356,9 @@ def test_kill_9_at_random_moments_then_resume_gives_the_uninterrupted_outputs(da
 
 def test_sigterm_and_ctrl_c_stop_cleanly_with_a_summary(data, tmp_path):
     # SIGTERM goes to the command; Ctrl-C's SIGINT to its whole process group (workers included)
-    for sig, status, group in ((signal.SIGTERM, 143, False), (signal.SIGINT, 130, True)):
-        out = tmp_path / f"out-{sig}"
-        p = subprocess.Popen(CLI + ["label", str(data), "--out", str(out), "--vis", "--workers", "2", "--quiet"],
+    for sig, status, group, workers in ((signal.SIGTERM, 143, False, "2"), (signal.SIGINT, 130, True, "2"), (signal.SIGTERM, 143, False, "1")):
+        out = tmp_path / f"out-{sig}-{workers}"
+        p = subprocess.Popen(CLI + ["label", str(data), "--out", str(out), "--vis", "--workers", workers, "--quiet"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
         for _ in range(400):  # wait until the batch runs
             if (out / MANIFEST).is_file():

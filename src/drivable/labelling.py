@@ -145,8 +145,55 @@ def _run(args: tuple[FrameRef, LabelJob]) -> FrameOutcome:
 
 
 def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress: bool = True) -> list[FrameOutcome]:
-    """Label ``refs`` with ``workers`` processes; outcomes in input order."""
-    return run_in_workers(_run, [(r, job) for r in refs], workers, f"labelling ({job.mode})", progress)
+    """Label ``refs`` with ``workers`` processes; outcomes in input order.  One
+    worker reads the next frames in a thread while it labels (the PNG decoder
+    and most of the label generator release the GIL), so its time approaches
+    the larger of decoding and labelling rather than their sum."""
+    if workers > 1 and len(refs) > 1:
+        return run_in_workers(_run, [(r, job) for r in refs], workers, f"labelling ({job.mode})", progress)
+    return _label_prefetched(refs, job, progress)
+
+
+READ_AHEAD = 2
+"""Frames a single worker decodes ahead of the one it labels."""
+
+
+def _read_frame(ref: FrameRef) -> tuple:
+    if ref.depth is None:
+        raise DatasetError(f"{ref.rgb}: no matching depth image depth_u16/{ref.name}")
+    return read_rgb(ref.rgb), read_depth(ref.depth)
+
+
+def _label_prefetched(refs: list[FrameRef], job: LabelJob, progress: bool) -> list[FrameOutcome]:
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
+    from tqdm import tqdm
+
+    from .parallel import Interrupted, init_worker
+
+    init_worker()
+    outcomes: list[FrameOutcome] = []
+    with ThreadPoolExecutor(1) as pool, tqdm(total=len(refs), desc=f"labelling ({job.mode})", unit="frame", disable=not progress) as bar:
+        ahead = deque((r, pool.submit(_read_frame, r)) for r in refs[:READ_AHEAD])
+        try:
+            for k in range(len(refs)):
+                ref, future = ahead.popleft()
+                if k + READ_AHEAD < len(refs):
+                    ahead.append((refs[k + READ_AHEAD], pool.submit(_read_frame, refs[k + READ_AHEAD])))
+                t0 = time.perf_counter()
+                try:
+                    rgb, depth = future.result()
+                    outcomes.append(label_arrays(ref.name, rgb, depth, job, {"rgb": str(ref.rgb), "depth": str(ref.depth)}, t0))
+                except (DatasetError, OSError) as exc:
+                    outcomes.append(FrameOutcome(ref.name, "failed", str(exc), time.perf_counter() - t0))
+                bar.update()
+        except KeyboardInterrupt as exc:
+            for _, f in ahead:
+                f.cancel()
+            raise Interrupted(f"labelling ({job.mode}): stopped after {len(outcomes)} of {len(refs)} frames; "
+                              "their outputs are complete, re-run the same command to do the rest", getattr(exc, "signum", None)) from None
+    return outcomes
 
 
 def label_dataset(
