@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+from itertools import islice
 import sys
 import time
 import traceback
@@ -562,12 +563,12 @@ def _run_source(args: argparse.Namespace):
         cam = stream.camera()
         choice = _camera_choice(args, None, None, base=(cam, f"{args.data_dir}:{stream.info_topic}")) if cam or _camera_flags_given(args) else None
         frames = (f for f in stream.frames(args.start, args.end) if f.index % args.every == 0)
-        return frames, choice, stream.stats
+        return islice(frames, args.max_frames), choice, stream.stats
     refs = list_frames(args.data_dir)
     choice = _camera_choice(args, args.data_dir, refs[0].rgb) if _camera_given(args, args.data_dir) else None
     frames = (RGBDFrame(k, read_rgb(r.rgb), read_depth(r.depth), int(k * 1e9 / 30), int(k * 1e9 / 30))
               for k, r in enumerate(refs) if r.depth is not None and k % args.every == 0)
-    return frames, choice, None
+    return islice(frames, args.max_frames), choice, None
 
 
 def _run_engine(args: argparse.Namespace, choice):
@@ -643,10 +644,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"results bag: {args.out_bag}")
     if status is not None:
         print(file=sys.stderr)
-    for problem in (bag_stats.undecodable if bag_stats else []):
+    problems = (bag_stats.undecodable if bag_stats else []) + stats.failed
+    for problem in problems:
         print(f"FAILED {problem}", file=sys.stderr)
-    print(f"{stats.processed} frames ({args.engine}{', paced at the recorded rate' if args.realtime else ''}): {stats.line()}")
-    return 1 if bag_stats and bag_stats.undecodable else 0
+    print(f"{stats.processed} frames ({args.engine}{', paced at the recorded rate' if args.realtime else ''}): {stats.line()}"
+          + (f"; {len(problems)} failed" if problems else ""))
+    return 1 if problems else 0
 
 
 HANDLERS = {

@@ -33,6 +33,8 @@ class RunStats:
     dropped: int = 0
     latencies_ms: list[float] = field(default_factory=list)
     seconds: float = 0.0
+    failed: list[str] = field(default_factory=list)
+    """``NAME: problem`` of every frame the engine could not segment (the run goes on)."""
 
     def line(self) -> str:
         """``12.3 fps, latency median 40.1 ms, p95 52.0 ms, 3 dropped``."""
@@ -135,7 +137,11 @@ def run_frames(
             if now < due:
                 time.sleep(due - now)
         t0 = time.perf_counter()
-        label, record = engine(frame.rgb, frame.depth_mm)
+        try:
+            label, record = engine(frame.rgb, frame.depth_mm)
+        except (DatasetError, ValueError) as exc:  # a frame that does not fit the camera, no valid depth...
+            stats.failed.append(f"{frame.name}: {exc}")
+            continue
         latency = 1000.0 * (time.perf_counter() - t0)
         stats.processed += 1
         stats.latencies_ms.append(latency)
