@@ -226,3 +226,11 @@ def test_run_writes_a_results_bag_that_rosbags_reads(tmp_path):
     assert [a["class"] for a in anomalies] == ["small"]  # the 12 cm box
     assert not list(tmp_path.glob(".results.*.tmp"))
     assert main(["run", str(bag), "--out-bag", str(tmp_path / "results"), "--quiet"]) == 2  # never over an existing bag
+
+
+def test_run_names_frames_that_do_not_fit_and_goes_on(tmp_path, capsys):
+    bag = write_bag(tmp_path / "drive", [(*scene_frame(0)[:2], 10**9 + k * PERIOD) for k in range(3)], fx=1367.665)
+    assert main(["run", str(bag), "--camera", "kinect", "--max-frames", "2", "--quiet"]) == 1
+    captured = capsys.readouterr()
+    assert captured.err.count("FAILED frame00000") == 2 and "640x480" in captured.err
+    assert "0 frames" in captured.out and "2 failed" in captured.out
