@@ -562,8 +562,7 @@ def _run_source(args: argparse.Namespace):
         stream = _open_bag(args)
         cam = stream.camera()
         choice = _camera_choice(args, None, None, base=(cam, f"{args.data_dir}:{stream.info_topic}")) if cam or _camera_flags_given(args) else None
-        frames = (f for f in stream.frames(args.start, args.end) if f.index % args.every == 0)
-        return islice(frames, args.max_frames), choice, stream.stats
+        return stream.selected(args.every, args.start, args.end, args.max_frames), choice, stream.stats
     refs = list_frames(args.data_dir)
     choice = _camera_choice(args, args.data_dir, refs[0].rgb) if _camera_given(args, args.data_dir) else None
     frames = (RGBDFrame(k, read_rgb(r.rgb), read_depth(r.depth), int(k * 1e9 / 30), int(k * 1e9 / 30))

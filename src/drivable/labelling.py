@@ -107,15 +107,15 @@ def label_stream(stream, job: LabelJob, *, every: int = 1, start_s: float | None
     record names the bag and the frame's stamp.  Resumes as :func:`label_dataset`."""
     from tqdm import tqdm
 
-    from .parallel import Interrupted
+    from .parallel import RESUME_HINT, stopped_as
 
     settings = {**job_settings(job, stream.path), "rgb_topic": stream.rgb_topic, "depth_topic": stream.depth_topic,
                 "every": every, "start_s": start_s, "end_s": end_s, "max_frames": max_frames, "tolerance_ns": stream.tolerance_ns}
     out = open_output_dir(job.out_dir, "label", settings, inputs=[stream.path], overwrite=overwrite)
     write_camera_json(job.out_dir, job.camera, job.geometry)
     outcomes: list[FrameOutcome] = []
-    frames = (f for f in stream.frames(start_s, end_s) if f.index % every == 0)
-    try:
+    frames = stream.selected(every, start_s, end_s, max_frames)
+    with stopped_as(lambda: f"labelling {stream.path}: stopped after {len(outcomes)} frames; {RESUME_HINT}"):
         for frame in tqdm(frames, desc=f"labelling ({job.mode})", unit="frame", disable=not progress, total=max_frames):
             if out.resumed and (Path(job.out_dir) / "label" / f"{frame_stem(frame.name)}.json").is_file():
                 outcomes.append(FrameOutcome(frame.name, "done"))
@@ -125,11 +125,6 @@ def label_stream(stream, job: LabelJob, *, every: int = 1, start_s: float | None
                     outcomes.append(label_arrays(frame.name, frame.rgb, frame.depth_mm, job, source))
                 except (DatasetError, OSError) as exc:
                     outcomes.append(FrameOutcome(frame.name, "failed", str(exc)))
-            if max_frames is not None and len(outcomes) >= max_frames:
-                break
-    except KeyboardInterrupt as exc:
-        raise Interrupted(f"labelling {stream.path}: stopped after {len(outcomes)} frames; their outputs are complete, "
-                          "re-run the same command to do the rest", getattr(exc, "signum", None)) from None
     outcomes += [FrameOutcome(p, "failed", p) for p in stream.stats.undecodable]
     return outcomes
 
@@ -170,11 +165,12 @@ def _label_prefetched(refs: list[FrameRef], job: LabelJob, progress: bool) -> li
 
     from tqdm import tqdm
 
-    from .parallel import Interrupted, init_worker
+    from .parallel import RESUME_HINT, init_worker, stopped_as
 
     init_worker()
     outcomes: list[FrameOutcome] = []
-    with ThreadPoolExecutor(1) as pool, tqdm(total=len(refs), desc=f"labelling ({job.mode})", unit="frame", disable=not progress) as bar:
+    stop = stopped_as(lambda: f"labelling ({job.mode}): stopped after {len(outcomes)} of {len(refs)} frames; {RESUME_HINT}")
+    with stop, ThreadPoolExecutor(1) as pool, tqdm(total=len(refs), desc=f"labelling ({job.mode})", unit="frame", disable=not progress) as bar:
         ahead = deque((r, pool.submit(_read_frame, r)) for r in refs[:READ_AHEAD])
         try:
             for k in range(len(refs)):
@@ -188,11 +184,9 @@ def _label_prefetched(refs: list[FrameRef], job: LabelJob, progress: bool) -> li
                 except (DatasetError, OSError) as exc:
                     outcomes.append(FrameOutcome(ref.name, "failed", str(exc), time.perf_counter() - t0))
                 bar.update()
-        except KeyboardInterrupt as exc:
+        finally:  # (a stopped run reads no more frames)
             for _, f in ahead:
                 f.cancel()
-            raise Interrupted(f"labelling ({job.mode}): stopped after {len(outcomes)} of {len(refs)} frames; "
-                              "their outputs are complete, re-run the same command to do the rest", getattr(exc, "signum", None)) from None
     return outcomes
 
 

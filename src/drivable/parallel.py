@@ -15,11 +15,12 @@ from __future__ import annotations
 import multiprocessing as mp
 import signal
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from typing import TypeVar
 
 import cv2
 
-__all__ = ["init_worker", "imap_in_workers", "run_in_workers", "Interrupted", "Terminated", "stop_on_sigterm"]
+__all__ = ["init_worker", "imap_in_workers", "run_in_workers", "Interrupted", "Terminated", "stop_on_sigterm", "stopped_as"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -53,6 +54,19 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 
+RESUME_HINT = "their outputs are complete, re-run the same command to do the rest"
+
+
+@contextmanager
+def stopped_as(describe: Callable[[], str]) -> Iterator[None]:
+    """Turn Ctrl-C or SIGTERM inside the block into :class:`Interrupted`, whose
+    message ``describe()`` gives at that moment (what was finished)."""
+    try:
+        yield
+    except KeyboardInterrupt as exc:
+        raise Interrupted(describe(), getattr(exc, "signum", None)) from None
+
+
 def init_worker() -> None:
     cv2.setNumThreads(1)
     if mp.parent_process() is not None:  # a worker: the parent handles Ctrl-C, SIGTERM ends it quietly
@@ -81,12 +95,9 @@ def run_in_workers(func: Callable[[T], R], tasks: Iterable[T], workers: int, des
 
     tasks = list(tasks)
     results: list[R] = []
-    try:
+    with stopped_as(lambda: f"{desc}: stopped after {len(results)} of {len(tasks)} frames; {RESUME_HINT}"):
         with tqdm(total=len(tasks), desc=desc, unit="frame", disable=not progress) as bar:
             for r in imap_in_workers(func, tasks, workers):
                 results.append(r)
                 bar.update()
-    except KeyboardInterrupt as exc:
-        raise Interrupted(f"{desc}: stopped after {len(results)} of {len(tasks)} frames; "
-                          "their outputs are complete, re-run the same command to do the rest", getattr(exc, "signum", None)) from None
     return results

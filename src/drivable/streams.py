@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterator
+from itertools import islice
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -255,6 +256,15 @@ class BagStream:
                     break
         return self._camera
 
+    def selected(self, every: int = 1, start_s: float | None = None, end_s: float | None = None,
+                 max_frames: int | None = None) -> Iterator[RGBDFrame]:
+        """Every ``every``-th paired frame from ``start_s`` to ``end_s`` seconds into
+        the bag, at most ``max_frames`` (the selection of ``extract``, ``label``,
+        ``predict`` and ``run``); frame names keep their index in the whole bag."""
+        if every < 1 or (max_frames is not None and max_frames < 1):
+            raise DatasetError("--every and --max-frames must be at least 1")
+        return islice((f for f in self.frames(start_s, end_s) if f.index % every == 0), max_frames)
+
     def frames(self, start_s: float | None = None, end_s: float | None = None) -> Iterator[RGBDFrame]:
         """The paired frames in time order (``start_s``/``end_s``: seconds from the
         bag's start); a message that cannot be decoded is noted in ``stats`` and skipped."""
@@ -359,8 +369,6 @@ def extract_bag(
     from .geometry import default_geometry
     from .outputs import open_output_dir
 
-    if every < 1 or (max_frames is not None and max_frames < 1):
-        raise DatasetError("--every and --max-frames must be at least 1")
     stream = open_bag(source, rgb_topic=rgb_topic, depth_topic=depth_topic, info_topic=info_topic, tolerance_ms=tolerance_ms)
     cam = camera or stream.camera()
     if cam is None:
@@ -370,14 +378,14 @@ def extract_bag(
                 "max_frames": max_frames, "tolerance_ms": tolerance_ms}
     out = open_output_dir(out_dir, "extract", settings, inputs=[source], overwrite=overwrite)
     write_camera_json(out.path, cam, default_geometry(cam))
-    frames = (f for f in stream.frames(start_s, end_s) if f.index % every == 0)
+    frames = stream.selected(every, start_s, end_s, max_frames)
     rows, written, kept = _write_frames(tqdm(frames, desc="extracting", unit="frame", disable=not progress, total=max_frames),
-                                        stream.stats, out, cam, source, max_frames)
+                                        stream.stats, out, cam, source)
     write_bytes(out.path / "timestamps.csv", "".join(rows).encode())
     return ExtractReport(written, kept, stream.stats, cam)
 
 
-def _write_frames(frames, stats: StreamStats, out, cam: CameraModel, source, max_frames: int | None) -> tuple[list[str], int, int]:
+def _write_frames(frames, stats: StreamStats, out, cam: CameraModel, source) -> tuple[list[str], int, int]:
     """Write each frame (skipping those a resumed folder has); the CSV rows, frames written and kept."""
     from .dataset import write_png
 
@@ -397,8 +405,6 @@ def _write_frames(frames, stats: StreamStats, out, cam: CameraModel, source, max
             write_png(out.path / "depth_u16" / frame.name, frame.depth_mm)  # last: the frame is finished
             written += 1
         rows.append(f"{frame.name},{frame.stamp_ns},{frame.depth_stamp_ns}\n")
-        if max_frames is not None and len(rows) - 1 >= max_frames:
-            break
     return rows, written, kept
 
 

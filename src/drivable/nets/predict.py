@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from ..dataset import DatasetError, frame_stem, list_frames, read_depth, read_rgb, write_json, write_png
 from ..outputs import open_output_dir
-from ..parallel import Interrupted
+from ..parallel import RESUME_HINT, stopped_as
 from ..geometry import CameraModel, FrameError, FrameGeometry, check_rgbd
 from .config import EXPORT_TOLERANCE
 from .checkpoint import camera_of, frame_inputs, geometry_of, input_tensors, load_checkpoint, meta_camera_record, normalise_rgb
@@ -90,11 +90,8 @@ def predict_folder(
     todo = [r for r in refs if not (opened.resumed and (out / "label" / f"{r.stem}.json").is_file())]
     failed: list[tuple[str, str]] = []
     finished: list[str] = []
-    try:
+    with stopped_as(lambda: f"predicting: stopped after {len(finished)} of {len(todo)} frames; {RESUME_HINT}"):
         _predict_frames(todo, model, meta, camera, geometry, out, vis, progress, finished, failed)
-    except KeyboardInterrupt as exc:
-        raise Interrupted(f"predicting: stopped after {len(finished)} of {len(todo)} frames; their outputs are complete, "
-                          "re-run the same command to do the rest", getattr(exc, "signum", None)) from None
     return failed
 
 
@@ -143,8 +140,8 @@ def predict_stream(
     write_camera_json(opened.path, camera, geometry)
     failed: list[tuple[str, str]] = []
     count = 0
-    frames = (f for f in stream.frames(start_s, end_s) if f.index % every == 0)
-    try:
+    frames = stream.selected(every, start_s, end_s, max_frames)
+    with stopped_as(lambda: f"predicting {stream.path}: stopped after {count} frames; {RESUME_HINT}"):
         for f in tqdm(frames, desc=f"predicting ({meta['model']})", unit="frame", disable=not progress, total=max_frames):
             if not (opened.resumed and (opened.path / "label" / f"{frame_stem(f.name)}.json").is_file()):
                 try:
@@ -153,11 +150,6 @@ def predict_stream(
                 except (DatasetError, OSError) as exc:
                     failed.append((f.name, str(exc)))
             count += 1
-            if max_frames is not None and count >= max_frames:
-                break
-    except KeyboardInterrupt as exc:
-        raise Interrupted(f"predicting {stream.path}: stopped after {count} frames; their outputs are complete, "
-                          "re-run the same command to do the rest", getattr(exc, "signum", None)) from None
     return failed + [(p, p) for p in stream.stats.undecodable]
 
 

@@ -29,7 +29,7 @@ from tqdm import tqdm
 from ..cameras import labels_camera
 from ..dataset import DatasetError, read_split, write_bytes
 from ..outputs import open_output_dir, read_manifest, settings_differences
-from ..parallel import Interrupted
+from ..parallel import stopped_as
 from ..geometry import CameraModel, FrameGeometry
 from ..metrics import ConfusionAccumulator
 from .checkpoint import checkpoint_meta, load_pretrained, read_checkpoint, save_checkpoint
@@ -380,12 +380,9 @@ def train(
     def stop(epoch: int) -> bool:
         return epoch + 1 >= (stop_after_epoch or config.epochs) or time.perf_counter() - t_start > (time_budget_s or float("inf"))
 
-    try:
+    with stopped_as(lambda: f"training stopped in epoch {len(state.history) + 1} of {config.epochs}; the {len(state.history)} "
+                    f"finished epochs are in {out / 'last.pt'} (best validation mIoU {state.best:.4f}); --resume continues"):
         _epochs(net, train_ds, val_ds, state, config, weights, device, out, meta, tb, progress and rank == 0, stop)
-    except KeyboardInterrupt as exc:
-        raise Interrupted(f"training stopped in epoch {len(state.history) + 1} of {config.epochs}; the {len(state.history)} "
-                          f"finished epochs are in {out / 'last.pt'} (best validation mIoU {state.best:.4f}); --resume continues",
-                          getattr(exc, "signum", None)) from None
     tb is not None and tb.close()
     world > 1 and dist.barrier()
     return TrainResult(state.best, state.best_epoch, out / "last.pt", out / "best.pt", state.history)
