@@ -22,6 +22,7 @@ def band_mask(
     *,
     offset_px: float = 0.0,
     rows_between_ends: bool = True,
+    rows: np.ndarray | None = None,
 ) -> np.ndarray:
     """Pixels whose disparity lies strictly within ``+-band_px`` of the line at their row.
 
@@ -29,7 +30,8 @@ def band_mask(
     reference does); otherwise the line is extrapolated to every row.
     ``offset_px`` shifts the band centre (the reference compares the 1-based
     column index of its line with 0-based disparity values: offset 1).
-    NaN disparities are never inside.
+    NaN disparities are never inside.  ``rows`` gives the image row of each of
+    ``disparity``'s rows where it is a subsampled map (default: 0, 1, 2, ...).
 
     Examples
     --------
@@ -39,7 +41,9 @@ def band_mask(
     [True, False, True, False]
     """
     h = check_map(disparity, "disparity").shape[0]
-    rows = np.arange(h)
+    rows = np.arange(h) if rows is None else np.asarray(rows)
+    if rows.shape != (h,):
+        raise ValueError(f"rows: expected {h} row coordinates, got shape {rows.shape}")
     centre = line.disparity_at(rows) + offset_px
     in_rows = np.ones(h, bool)
     if rows_between_ends:

@@ -22,10 +22,10 @@ from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, 
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line, drivable_from_plane
 from .fusion import final_label, fuse_anomaly_maps
 from .ground import (
-    GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
+    FIT_STRIDE, GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
     trusted_min_disparity,
 )
-from .lines import LineReading, dominant_line_reference, read_lines_paper
+from .lines import LineReading, VDisparityLine, dominant_line_reference, read_lines_paper
 from .params import DEFAULT, SSLGParams
 from .prepare import PreparedFrame, prepare_frame
 from .rgb_anomaly import rgb_anomaly_final, rgb_anomaly_map
@@ -157,7 +157,7 @@ def _ground_plane(result: SSLGResult, params: SSLGParams, camera: CameraModel, g
     frame, line = result.frame, result.lines.drivable
     plane = None
     if line is not None and line.slope > params.min_ground_slope:
-        result.drivable_initial = band_mask(frame.disparity_int, line, params.plane_seed_band_px)
+        result.drivable_initial = _seed_band(frame.disparity_int, line, params.plane_seed_band_px)
         plane = fit_ground_plane(frame.disparity, result.drivable_initial, iterations=params.plane_iterations)
         if plane is not None and params.plane_refine_mm:
             plane = _checked(plane, refine_metric(plane, frame.disparity, camera, geometry, tolerance_mm=params.plane_refine_mm,
@@ -173,6 +173,15 @@ def _ground_plane(result: SSLGResult, params: SSLGParams, camera: CameraModel, g
         result.ground_method = "plane-fit-3d"
         return fitted
     return plane
+
+
+def _seed_band(disparity_int: np.ndarray, line: VDisparityLine, band_px: float) -> np.ndarray:
+    """The band around the ground line that seeds the plane fit, on the pixels the
+    fit reads (every ``FIT_STRIDE``-th per axis; the others are left False)."""
+    grid = disparity_int[::FIT_STRIDE, ::FIT_STRIDE]
+    seed = np.zeros(disparity_int.shape, bool)
+    seed[::FIT_STRIDE, ::FIT_STRIDE] = band_mask(grid, line, band_px, rows=np.arange(0, disparity_int.shape[0], FIT_STRIDE))
+    return seed
 
 
 REFIT_MOVES = {"height_m": 0.015, "pitch_deg": 0.4, "roll_deg": 0.4}
@@ -210,9 +219,9 @@ def _drivable_by_plane(
         return
     d_min = max(d_min, _height_noise_disparity(params, camera_real, camera, cam_h))
     ground_disp = plane.disparity(frame.disparity.shape)
-    height = result.height_mm = height_above_ground(frame.disparity, ground_disp, cam_h)
     if params.ground_profile:
-        ground_disp = _follow_ground_profile(height, frame.disparity, ground_disp, camera.fb, d_min, cam_h)
+        ground_disp = _follow_ground_profile(frame.disparity, ground_disp, camera.fb, d_min, cam_h)
+    height = result.height_mm = height_above_ground(frame.disparity, ground_disp, cam_h)
     metric = {"min_ground_disparity": d_min, "anomaly_height_mm": params.anomaly_height_mm}
     result.drivable = drivable_from_plane(height, ground_disp, median_size=params.drivable_median, **metric)
     region = plane_anomaly_region(result.drivable, frame.disparity, ground_disp, height, min_contact=params.hole_contact, **metric)
@@ -232,32 +241,31 @@ PROFILE_LUT_STEP = 0.02
 6 m range limit, less nearer)."""
 
 
-def _follow_ground_profile(height: np.ndarray, disparity: np.ndarray, ground_disp: np.ndarray, fb: float, d_min: float,
+def _follow_ground_profile(disparity: np.ndarray, ground_disp: np.ndarray, fb: float, d_min: float,
                            camera_height_mm: float) -> np.ndarray:
-    """Heights above a ground that bends along the view (in place): the plane's
-    minus the slope-limited profile ``P(Z)`` of :func:`~drivable.sslg.ground.ground_profile`.
-    Returns the ground's disparity under each pixel to match, ``d_g + d P(Z) / h``
-    (the inverse of :func:`~drivable.sslg.ground.height_above_ground` applied to
-    the new height), so that the trusted range and the holes are judged on the bent
-    ground too.  Both corrections are functions of the pixel's disparity alone,
-    looked up in a table (no division per pixel)."""
-    sub = disparity[::2, ::2]  # (every 4th pixel serves the profile)
+    """The ground's disparity under each pixel where the ground bends along the
+    view: the plane's ``d_g`` raised by ``d P(Z) / h``, with ``P(Z)`` the
+    slope-limited profile of :func:`~drivable.sslg.ground.ground_profile` (taken
+    on every 4th pixel), so that the heights above it
+    (:func:`~drivable.sslg.ground.height_above_ground`) are the plane's minus
+    ``P(Z)`` and the trusted range and the holes are judged on the bent ground
+    too.  The correction is a function of the pixel's disparity alone, looked up
+    in a table (no division per pixel)."""
+    sub = disparity[::2, ::2]
+    sub_height = height_above_ground(sub, ground_disp[::2, ::2], camera_height_mm)
     with np.errstate(divide="ignore", invalid="ignore"):
         sub_depth = np.float32(fb) / sub
         max_depth = fb / d_min if d_min > 0 else float(np.nanmax(np.where(np.isfinite(sub_depth), sub_depth, np.nan), initial=0.0))
         top = float(np.nanmax(sub, initial=0.0))
-    centres, profile = ground_profile(height[::2, ::2], sub_depth, max_depth_mm=max_depth)
+    centres, profile = ground_profile(sub_height, sub_depth, max_depth_mm=max_depth)
     if not np.any(profile != 0) or not top > 0:
         return ground_disp
     lut_d = np.arange(1, int(top / PROFILE_LUT_STEP) + 2) * PROFILE_LUT_STEP
-    rise = np.zeros(lut_d.size + 1, np.float32)  # P(fb / d); index 0: no depth, no correction
-    rise[1:] = np.interp(fb / lut_d, centres, profile)
-    lift = np.zeros_like(rise)  # d P / h: the ground's disparity moves by this
-    lift[1:] = lut_d * rise[1:] / camera_height_mm
+    lift = np.zeros(lut_d.size + 1, np.float32)  # d P(fb / d) / h; index 0: no depth, no correction
+    lift[1:] = lut_d * np.interp(fb / lut_d, centres, profile) / camera_height_mm
     with np.errstate(invalid="ignore"):
         index = cv2.multiply(disparity, 1.0 / PROFILE_LUT_STEP).astype(np.int32)  # (NaN -> a negative index -> 0)
-    np.clip(index, 0, rise.size - 1, out=index)
-    height -= np.take(rise, index)  # (NaN where depth is invalid stays NaN)
+    np.clip(index, 0, lift.size - 1, out=index)
     return ground_disp + np.take(lift, index)
 
 
