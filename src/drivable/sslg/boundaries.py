@@ -15,7 +15,9 @@ drivable area, at the image border, rising into the background).  It stands on
 it when a tenth of the pixels around it are drivable, or when half of its bottom
 edge rests on drivable ground (a pole taller than the camera touches the ground
 only with its foot), or on an object that stands (a part split off by a band of
-missing depth, a box on a box).
+missing depth, a box on a box).  The structures are grouped on every second pixel
+per axis (``GRID``): a boundary is metres long, an object decimetres, and the
+masks are returned at full size.
 """
 
 from __future__ import annotations
@@ -33,8 +35,11 @@ __all__ = ["MAX_OBJECT_FOOTPRINT_MM", "raised_structures", "drop_boundary_anomal
 MAX_OBJECT_FOOTPRINT_MM = 2000.0
 """The longest footprint of a road anomaly: GMRPD's (traffic cones, boxes, bags,
 bottles, bricks, fallen signs) and steps measure well under 1.5 m across."""
+GRID = 2
+"""The structures are grouped on every ``GRID``-th pixel per axis (a quarter of the
+work: the footprints are metres or decimetres, and a 1-pixel detail changes none)."""
 MIN_STRUCTURE_PIXELS = 30
-"""Raised components smaller than this are left to the anomaly stages."""
+"""Raised components smaller than this (full-size pixels) are left to the anomaly stages."""
 DEPTH_STEP = 0.2
 """Neighbours whose disparities differ by more than this share belong to different
 surfaces (an object and the wall behind it), however close they are in the image."""
@@ -53,9 +58,10 @@ MIN_BASE_CONTACT = 0.5
 an object that stands): a tall thin object (a pole, a lamp post, a person) touches
 the ground only with its foot, a small share of the pixels around it."""
 BASE_REACH_PX = 8
-"""How far below an object's bottom edge its ground is looked for: a band of missing
-depth at its foot or across it (a dropout that splits a pole in two) is a few rows
-high; 8 rows are 2.5 cm at 3 m for GMRPD's D415 at 640x480."""
+"""How far below an object's bottom edge its ground is looked for (full-size rows): a
+band of missing depth at its foot or across it (a dropout that splits a pole in
+two) is a few rows high; 8 rows are 2.5 cm at 3 m for GMRPD's D415 at 640x480."""
+_REACH = BASE_REACH_PX // GRID  # (the same on the grid)
 
 
 def _ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarray, plane: GroundPlane,
@@ -89,24 +95,19 @@ def _depth_steps(disparity: np.ndarray) -> np.ndarray:
 def _footprints(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane,
                 camera: CameraModel, geometry: FrameGeometry, which: np.ndarray) -> np.ndarray:
     """The length (mm) of the footprint on the ground of every labelled component
-    that ``which`` selects (0 for the others), on a grid of 2x2 blocks (each block
-    keeps its largest label and disparity, so that thin structures survive): the
+    of the ``GRID`` map ``comp`` that ``which`` selects (0 for the others): the
     ends are metres apart.  Only the box around the selected components is read."""
     out = np.zeros(n)
     if not which.any():
         return out
     box = stats[which]
-    r0, c0 = (int(box[:, 1].min()) // 2) * 2, (int(box[:, 0].min()) // 2) * 2  # (on the 2x2 grid)
+    r0, c0 = int(box[:, 1].min()), int(box[:, 0].min())
     r1, c1 = int((box[:, 1] + box[:, 3]).max()), int((box[:, 0] + box[:, 2]).max())
     comp, disparity = comp[r0:r1, c0:c1], disparity[r0:r1, c0:c1]
-    kernel = np.ones((2, 2), np.uint8)
-    labels2 = cv2.dilate(comp.astype(np.uint16 if n < 65536 else np.float32), kernel, anchor=(0, 0))[::2, ::2]
-    with np.errstate(invalid="ignore"):
-        d2 = cv2.dilate(np.where(comp > 0, disparity, np.float32(0)).astype(np.float32, copy=False), kernel, anchor=(0, 0))[::2, ::2]
-    at = np.flatnonzero(which[labels2])  # (flat indices on the 2x2 grid)
-    labels = labels2.ravel()[at].astype(np.intp)
-    rows, cols = np.divmod(at, labels2.shape[1])
-    a, b = _ground_coordinates(d2.ravel()[at], rows * 2 + r0, cols * 2 + c0, plane, camera, geometry)
+    at = np.flatnonzero(which[comp])
+    labels = comp.ravel()[at].astype(np.intp)
+    rows, cols = np.divmod(at, comp.shape[1])
+    a, b = _ground_coordinates(disparity.ravel()[at], (rows + r0) * GRID, (cols + c0) * GRID, plane, camera, geometry)
     order = np.argsort(labels, kind="stable")
     labels, a, b = labels[order], a[order], b[order]
     starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])  # one run per component
@@ -158,23 +159,34 @@ def raised_structures(
     shape = check_mask(drivable, "drivable").shape
     check_map(height_mm, "height", shape)
     with np.errstate(invalid="ignore"):  # (beyond the range too: a wall runs on out of it)
-        raised = (height_mm >= anomaly_height_mm) & ~drivable
-        near = disparity >= min_disparity
+        raised_full = (height_mm >= anomaly_height_mm) & ~drivable
+    none = np.zeros(shape, bool), np.zeros(shape, bool)
+    raised, disparity_g, drivable_g = (np.ascontiguousarray(m[::GRID, ::GRID]) for m in (raised_full, disparity, drivable))
     roi = bounding_slices(raised, margin=1)
     if roi is None:
-        return np.zeros(shape, bool), np.zeros(shape, bool)
-    raised[roi] &= ~_depth_steps(disparity[roi])
+        return none
+    raised[roi] &= ~_depth_steps(disparity_g[roi])
     n, comp, stats = components_with_stats(raised)
     if n <= 1:
-        return np.zeros(shape, bool), np.zeros(shape, bool)
-    long, standing = _split_by_footprint(comp, n, stats, disparity, drivable, lambda which: _footprints(
-        comp, n, stats, disparity, plane, camera, geometry, which), max_footprint_mm)
-    return _component_masks(comp, stats, long), _component_masks(comp, stats, standing) & near
+        return none
+    long, standing = _split_by_footprint(comp, n, stats, disparity_g, drivable_g, lambda which: _footprints(
+        comp, n, stats, disparity_g, plane, camera, geometry, which), max_footprint_mm)
+    with np.errstate(invalid="ignore"):
+        near = disparity >= min_disparity
+    boundary = _component_masks(comp, stats, long)
+    objects = cv2.dilate(_component_masks(comp, stats, standing).view(np.uint8), np.ones((3, 3), np.uint8)).view(bool) & ~boundary
+    return _full_size(boundary, shape) & raised_full, _full_size(objects, shape) & raised_full & near  # (objects: with their outline)
+
+
+def _full_size(grid_mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A mask on the ``GRID`` map back at full size (each grid pixel its block)."""
+    up = cv2.resize(grid_mask.view(np.uint8), (grid_mask.shape[1] * GRID, grid_mask.shape[0] * GRID), interpolation=cv2.INTER_NEAREST)
+    return up[: shape[0], : shape[1]].view(bool)
 
 
 def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_footprint_mm: float) -> tuple[np.ndarray, np.ndarray]:
     """Per component: long (a boundary) and standing (an object on the drivable area)."""
-    sized = stats[:, cv2.CC_STAT_AREA] >= MIN_STRUCTURE_PIXELS
+    sized = stats[:, cv2.CC_STAT_AREA] * GRID**2 >= MIN_STRUCTURE_PIXELS
     sized[0] = False
     contact, around = touching_counts(comp, n, drivable, np.ones(comp.shape, bool))
     big = sized & (contact > 0)  # (what does not touch the drivable area neither bounds it nor stands on it...)
@@ -201,7 +213,7 @@ def _just_above(stats: np.ndarray, which: np.ndarray, standing: np.ndarray) -> n
     over = (x[c] < x[b] + w[b]) & (x[b] < x[c] + w[c])
     gap = y[b] - (y[c] + h[c] - 1)
     out = np.zeros(len(stats), bool)
-    out[cand] = np.any(over & (gap >= -BASE_REACH_PX) & (gap <= BASE_REACH_PX), axis=1)
+    out[cand] = np.any(over & (gap >= -_REACH) & (gap <= _REACH), axis=1)
     return out
 
 
@@ -219,7 +231,7 @@ def _resting_on(comp: np.ndarray, n: int, which: np.ndarray, support: np.ndarray
     rows, cols = np.divmod(lowest, w)
     owner = comp[rows, cols]
     below = np.zeros(lowest.size, bool)
-    for k in range(1, BASE_REACH_PX + 1):
+    for k in range(1, _REACH + 1):
         r = np.minimum(rows + k, h - 1)
         other = comp[r, cols]
         below |= (rows + k < h) & (other != owner) & (support[r, cols] | support_components[other])
