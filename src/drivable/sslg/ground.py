@@ -186,6 +186,7 @@ PROFILE_MAX_SLOPE_DEG = 6.0
 PROFILE_TOLERANCE_MM = 5.0
 PROFILE_BAND_MM = 100.0
 """Pixels within this height of the plane are ground candidates of the profile."""
+_KEY_UNITS = 64  # (the profile's heights are sorted in 1/64 mm)
 PROFILE_MIN_PIXELS = 50
 """Fewest ground candidates a depth bin needs (on the 2x2-subsampled map the pipeline passes)."""
 
@@ -232,19 +233,24 @@ def ground_profile(
         return np.zeros(1), np.zeros(1)
     bins = np.floor(z / bin_mm).astype(np.int64)
     lo = int(bins.min())
-    bins = (bins - lo).astype(np.int16)
-    order = np.argsort(bins, kind="stable")  # (a radix sort for 16-bit keys)
-    h = h[order]
-    ends = np.cumsum(np.bincount(bins, minlength=int(bins.max()) + 1))
+    n_bins = int(bins.max()) - lo + 1
+    # one sort of one key, by bin and then height (in 1/64 mm): a median is an index
+    offset = int(np.ceil(reach)) + 1
+    stride = 2 * offset * _KEY_UNITS
+    key = np.sort(((bins - lo) * stride + np.rint((h + offset) * _KEY_UNITS).astype(np.int64)).astype(np.int32 if n_bins * stride < 2**31 else np.int64))
+    edges = np.searchsorted(key, np.arange(n_bins + 1) * stride)
     step = np.tan(np.radians(max_slope_deg)) * bin_mm + PROFILE_TOLERANCE_MM
-    centres, profile, level, start = [], [], 0.0, 0
-    for k, end in enumerate(ends):  # near to far, around the profile so far
-        part = h[start:end]
-        start = int(end)
-        part = part[np.abs(part - level) < PROFILE_BAND_MM]
-        if part.size < min_pixels:
+    centres, profile, level = [], [], 0.0
+    for k in range(n_bins):  # near to far, around the profile so far
+        base = k * stride + offset * _KEY_UNITS  # (key - base: the height in key units)
+        part = key[edges[k] : edges[k + 1]]
+        a = np.searchsorted(part, base + (level - PROFILE_BAND_MM) * _KEY_UNITS, side="right")  # (strictly within the band)
+        b = np.searchsorted(part, base + (level + PROFILE_BAND_MM) * _KEY_UNITS, side="left")
+        if b - a < min_pixels:
             continue
-        m = median(part)
+        mid = (a + b) // 2
+        m = (float(part[mid]) if (b - a) % 2 else 0.5 * (float(part[mid - 1]) + float(part[mid]))) - base
+        m /= _KEY_UNITS
         if abs(m - level) <= step:
             level = m
         centres.append((k + lo + 0.5) * bin_mm)
