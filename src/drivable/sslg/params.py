@@ -36,6 +36,9 @@ class SSLGParams:
     bilinear RGB and nearest-neighbour depth (no mixing across depth edges)."""
 
     # --- III-IV: v-disparity and steerable filter
+    vdisparity_column_step: int = 1
+    """The v-disparity map counts every this-many-th column, scaled back (2: the
+    same histogram of each row from half its pixels, in half the time)."""
     steer_sigma: float = 3.0
     steer_angles_deg: tuple[float, ...] = (0.0, 45.0, 90.0)
     steer_threshold: float = 30.0
@@ -179,6 +182,7 @@ DEFAULT = replace(
     PAPER,
     ground_model="plane",
     resize="fast",
+    vdisparity_column_step=2,
     line_reading="longest",
     ground_line="sloped",
     edge_detector="opencv",

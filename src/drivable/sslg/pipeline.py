@@ -115,7 +115,7 @@ class _Timer:
 
 def _read_lines(result: SSLGResult, params: SSLGParams, camera: CameraModel, geometry: FrameGeometry) -> None:
     """Stages III-IV: v-disparity map, steerable filter, Hough lines and their reading."""
-    result.vdisparity = vdisparity_map(result.frame.disparity_int)
+    result.vdisparity = vdisparity_map(result.frame.disparity_int, column_step=params.vdisparity_column_step)
     result.steer_spread, result.vdisparity_filtered = filter_vdisparity(
         result.vdisparity, sigma=params.steer_sigma, angles_deg=params.steer_angles_deg, threshold=params.steer_threshold
     )

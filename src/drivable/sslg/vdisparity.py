@@ -17,7 +17,7 @@ from ..masks import check_map
 __all__ = ["vdisparity_map", "steerable_responses", "filter_vdisparity"]
 
 
-def vdisparity_map(disparity: np.ndarray, n_bins: int | None = None) -> np.ndarray:
+def vdisparity_map(disparity: np.ndarray, n_bins: int | None = None, column_step: int = 1) -> np.ndarray:
     """Stage III of Fig. 3: the histogram of the integer disparities of every row.
 
     Parameters
@@ -26,6 +26,9 @@ def vdisparity_map(disparity: np.ndarray, n_bins: int | None = None) -> np.ndarr
         Integer disparities (any numeric dtype); NaN and negative values are ignored.
     n_bins : int, optional
         Number of disparity bins (default: the largest disparity + 1).
+    column_step : int
+        Count every ``column_step``-th column only and multiply the counts by
+        it: an estimate of the same histogram from fewer pixels.
 
     Returns
     -------
@@ -38,12 +41,15 @@ def vdisparity_map(disparity: np.ndarray, n_bins: int | None = None) -> np.ndarr
     [[0.0, 2.0, 1.0], [1.0, 0.0, 1.0]]
     """
     disparity = check_map(disparity, "disparity")
-    h, w = disparity.shape
+    if column_step < 1:
+        raise ValueError(f"column_step must be at least 1, got {column_step}")
     if np.issubdtype(disparity.dtype, np.integer):
         d = disparity.astype(np.int32, copy=False)
     else:
         d = np.where(np.isfinite(disparity), disparity, -1).astype(np.int32)
-    top = int(d.max())
+    top = int(d.max())  # (of every column: the map is as wide whatever the step)
+    d = d[:, ::column_step]
+    h = d.shape[0]
     if n_bins is None:
         n_bins = max(top + 1, 1)
     if top >= n_bins:
@@ -53,7 +59,8 @@ def vdisparity_map(disparity: np.ndarray, n_bins: int | None = None) -> np.ndarr
     flat = d + (rows + 1)  # (np.intp: bincount takes it without a conversion)
     np.maximum(flat, rows, out=flat)
     counts = np.bincount(flat.ravel(), minlength=h * (n_bins + 1))
-    return counts.reshape(h, n_bins + 1)[:, 1:].astype(np.float32)
+    out = counts.reshape(h, n_bins + 1)[:, 1:].astype(np.float32)
+    return out * np.float32(column_step) if column_step > 1 else out
 
 
 def _g2_kernels(sigma: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
