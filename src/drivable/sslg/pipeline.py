@@ -264,7 +264,7 @@ def _follow_ground_profile(disparity: np.ndarray, ground_disp: np.ndarray, fb: f
     lift = np.zeros(lut_d.size + 1, np.float32)  # d P(fb / d) / h; index 0: no depth, no correction
     lift[1:] = lut_d * np.interp(fb / lut_d, centres, profile) / camera_height_mm
     with np.errstate(invalid="ignore"):
-        index = cv2.multiply(disparity, 1.0 / PROFILE_LUT_STEP).astype(np.int32)  # (NaN -> a negative index -> 0)
+        index = cv2.multiply(disparity, 1.0 / PROFILE_LUT_STEP).astype(np.intp)  # (NaN -> a negative index -> 0)
     np.clip(index, 0, lift.size - 1, out=index)
     return ground_disp + np.take(lift, index)
 

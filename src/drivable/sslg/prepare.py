@@ -55,10 +55,11 @@ def _prepare_fast(rgb: np.ndarray, depth: np.ndarray, camera: CameraModel, geome
     depth_p = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
     if depth_p.dtype == np.uint16:  # (two table lookups per pixel)
         disparity_table, rounded_table = _lookup_tables(camera)
-        d_int = np.take(rounded_table, depth_p)
+        index = depth_p.astype(np.intp)  # (once: np.take converts any other index type on every call)
+        d_int = np.take(rounded_table, index)
         if d_int.max() < 0:
             raise FrameError("all depth is invalid (0 or beyond the camera's range)")
-        return PreparedFrame(rgb_p, np.take(disparity_table, depth_p), d_int)
+        return PreparedFrame(rgb_p, np.take(disparity_table, index), d_int)
     disparity = camera.disparity_from_depth(depth_p)
     invalid = disparity == 0
     if invalid.all():
