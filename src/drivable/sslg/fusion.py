@@ -4,6 +4,7 @@ segmentation label generator (Algorithm 2).
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from ..labels import ANOMALY, DRIVABLE, UNKNOWN
@@ -23,9 +24,8 @@ def fuse_anomaly_maps(rgb_final: np.ndarray, depth_final: np.ndarray, *, alpha: 
     """
     if np.shape(rgb_final) != np.shape(depth_final):
         raise ValueError(f"R_f {np.shape(rgb_final)} and D_f {np.shape(depth_final)} differ in shape")
-    return np.float32(alpha) * np.asarray(rgb_final, np.float32) + np.float32(1.0 - alpha) * np.asarray(
-        depth_final, np.float32
-    )
+    fused = cv2.addWeighted(np.asarray(rgb_final, np.float32), alpha, np.asarray(depth_final, np.float32), 1.0 - alpha, 0.0)
+    return fused.reshape(np.shape(rgb_final))
 
 
 def final_label(

@@ -165,9 +165,10 @@ def rgb_anomaly_final(
     [[0.0, 1.0, 0.0]]
     """
     region = check_mask(region, "region", check_map(original, "R_o").shape)
-    r = np.where(region, original, np.float32(0)).astype(np.float32)
+    r = np.where(region, np.asarray(original, np.float32), np.float32(0))
     if normalisation == "colour":
-        return np.clip(r * np.float32(1.0 / delta_e**2), 0.0, 1.0)
+        r *= np.float32(1.0 / delta_e**2)
+        return np.clip(r, 0.0, 1.0, out=r)
     if normalisation == "row":
         return mc.mapminmax_rows(r)
     lo, hi = r.min(), r.max()
