@@ -187,8 +187,9 @@ PROFILE_TOLERANCE_MM = 5.0
 PROFILE_BAND_MM = 100.0
 """Pixels within this height of the plane are ground candidates of the profile."""
 _KEY_UNITS = 64  # (the profile's heights are sorted in 1/64 mm)
-PROFILE_MIN_PIXELS = 50
-"""Fewest ground candidates a depth bin needs (on the 2x2-subsampled map the pipeline passes)."""
+PROFILE_MIN_PIXELS = 200
+"""Fewest ground candidates a depth bin needs, in full-size pixels (a map subsampled
+by ``k`` per axis needs ``1/k**2`` of them)."""
 
 
 def ground_profile(

@@ -22,7 +22,7 @@ from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, 
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line, drivable_from_plane
 from .fusion import final_label, fuse_anomaly_maps
 from .ground import (
-    FIT_STRIDE, GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
+    FIT_STRIDE, PROFILE_MIN_PIXELS, GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
     trusted_min_disparity,
 )
 from .lines import LineReading, VDisparityLine, dominant_line_reference, read_lines_paper
@@ -236,6 +236,9 @@ def _drivable_by_plane(
     )
 
 
+PROFILE_GRID = 4
+"""The ground profile is taken on every 4th pixel per axis (some 19 000 of a 640x480
+frame: a depth bin's median needs tens of them, not thousands)."""
 PROFILE_LUT_STEP = 0.02
 """Disparity step of the ground profile's lookup table (10 mm of depth at GMRPD's
 6 m range limit, less nearer)."""
@@ -251,13 +254,13 @@ def _follow_ground_profile(disparity: np.ndarray, ground_disp: np.ndarray, fb: f
     ``P(Z)`` and the trusted range and the holes are judged on the bent ground
     too.  The correction is a function of the pixel's disparity alone, looked up
     in a table (no division per pixel)."""
-    sub = disparity[::2, ::2]
-    sub_height = height_above_ground(sub, ground_disp[::2, ::2], camera_height_mm)
+    sub = disparity[::PROFILE_GRID, ::PROFILE_GRID]
+    sub_height = height_above_ground(sub, ground_disp[::PROFILE_GRID, ::PROFILE_GRID], camera_height_mm)
     with np.errstate(divide="ignore", invalid="ignore"):
         sub_depth = np.float32(fb) / sub
         max_depth = fb / d_min if d_min > 0 else float(np.nanmax(np.where(np.isfinite(sub_depth), sub_depth, np.nan), initial=0.0))
         top = float(np.nanmax(sub, initial=0.0))
-    centres, profile = ground_profile(sub_height, sub_depth, max_depth_mm=max_depth)
+    centres, profile = ground_profile(sub_height, sub_depth, max_depth_mm=max_depth, min_pixels=PROFILE_MIN_PIXELS // PROFILE_GRID**2)
     if not np.any(profile != 0) or not top > 0:
         return ground_disp
     lut_d = np.arange(1, int(top / PROFILE_LUT_STEP) + 2) * PROFILE_LUT_STEP
