@@ -124,6 +124,6 @@ def touching_counts(components: np.ndarray, n: int, *masks: np.ndarray) -> list[
     label_type = np.uint16 if n < 65536 else np.float32
     ring = cv2.dilate(components.astype(label_type), np.ones((3, 3), np.uint8))
     ring[components > 0] = 0
-    at = np.flatnonzero(ring)  # (flat indices: one pass, no row/column pairs)
+    at = np.flatnonzero(ring != 0)  # (flat indices: one pass, no row/column pairs; a bool mask's nonzero is the fast one)
     owner = ring.ravel()[at].astype(np.intp)
     return [np.bincount(owner, weights=m.ravel()[at], minlength=n) for m in masks]
