@@ -141,8 +141,9 @@ def height_evidence(
     [[0.5, 1.0, 0.5, 0.0]]
     """
     check_mask(region, "region", check_map(height_mm, "height").shape)
+    evidence = np.where(region, height_mm, np.float32(0)).astype(np.float32, copy=False)
     with np.errstate(invalid="ignore"):
-        evidence = np.clip(height_mm * np.float32(1.0 / anomaly_height_mm), 0.0, 1.0)
-    evidence[np.isnan(height_mm)] = missing_evidence
-    evidence[~region] = 0.0
+        evidence *= np.float32(1.0 / anomaly_height_mm)
+        np.clip(evidence, 0.0, 1.0, out=evidence)
+    evidence[np.isnan(evidence)] = missing_evidence  # (NaN outside the region is 0 already)
     return evidence

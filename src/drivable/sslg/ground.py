@@ -63,9 +63,9 @@ class GroundPlane:
     def disparity(self, shape: tuple[int, int]) -> np.ndarray:
         """The ground's disparity at every pixel of an image of ``shape``."""
         h, w = shape
-        u = np.arange(w, dtype=np.float32)[None, :]
-        v = np.arange(h, dtype=np.float32)[:, None]
-        return (np.float32(self.a) * u + np.float32(self.b) * v + np.float32(self.c)).astype(np.float32)
+        along = np.float32(self.a) * np.arange(w, dtype=np.float32) + np.float32(self.c)
+        down = np.float32(self.b) * np.arange(h, dtype=np.float32)
+        return along[None, :] + down[:, None]  # (one pass over the image)
 
     def normal_and_height(self, camera: CameraModel, geometry: FrameGeometry) -> tuple[np.ndarray, float]:
         """Unit normal (camera frame: x right, y down, z forward) and camera height in mm."""
