@@ -14,6 +14,8 @@ of any pixel above the ground follows from its disparity alone:
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,10 +71,8 @@ class GroundPlane:
 
     def normal_and_height(self, camera: CameraModel, geometry: FrameGeometry) -> tuple[np.ndarray, float]:
         """Unit normal (camera frame: x right, y down, z forward) and camera height in mm."""
-        n, h = _plane_normals(np.array([self.a]), np.array([self.b]), np.array([self.c]), camera, geometry)
-        if not np.isfinite(h[0]) or h[0] <= 0:
-            return np.array([np.nan, np.nan, np.nan]), float("nan")
-        return n[:, 0], float(h[0])
+        n, h = _normal_and_height(self.a, self.b, self.c, camera, geometry)
+        return np.array(n), h
 
     def camera_pose(self, camera: CameraModel, geometry: FrameGeometry) -> dict[str, float]:
         """Camera height above the ground (m), pitch and roll (degrees), from Eq. (5).
@@ -275,6 +275,16 @@ def trusted_min_disparity(*, fb: float, max_range_mm: float) -> float:
     if not np.isfinite(max_range_mm) or max_range_mm <= 0:
         return 0.0
     return float(fb / max_range_mm)
+
+
+@functools.lru_cache(maxsize=32)
+def _normal_and_height(a: float, b: float, c: float, camera: CameraModel, geometry: FrameGeometry) -> tuple[tuple[float, ...], float]:
+    """:meth:`GroundPlane.normal_and_height`, remembered (a frame asks it of the same
+    plane several times)."""
+    n, h = _plane_normals(np.array([a]), np.array([b]), np.array([c]), camera, geometry)
+    if not np.isfinite(h[0]) or h[0] <= 0:
+        return (np.nan, np.nan, np.nan), float("nan")
+    return tuple(float(x) for x in n[:, 0]), float(h[0])
 
 
 def _plane_normals(a: np.ndarray, b: np.ndarray, c: np.ndarray, camera: CameraModel, geometry: FrameGeometry):
