@@ -239,24 +239,32 @@ def ground_profile(
     offset = int(np.ceil(reach)) + 1
     stride = 2 * offset * _KEY_UNITS
     key = np.sort(((bins - lo) * stride + np.rint((h + offset) * _KEY_UNITS).astype(np.int64)).astype(np.int32 if n_bins * stride < 2**31 else np.int64))
-    edges = np.searchsorted(key, np.arange(n_bins + 1) * stride)
     step = np.tan(np.radians(max_slope_deg)) * bin_mm + PROFILE_TOLERANCE_MM
-    centres, profile, level = [], [], 0.0
-    for k in range(n_bins):  # near to far, around the profile so far
-        base = k * stride + offset * _KEY_UNITS  # (key - base: the height in key units)
+    centres, profile = _follow_bins(key, n_bins, stride, offset * _KEY_UNITS, step, min_pixels)
+    return (np.asarray(centres) + lo + 0.5) * bin_mm if centres else np.zeros(1), np.asarray(profile or [0.0])
+
+
+def _follow_bins(key: np.ndarray, n_bins: int, stride: int, offset: int, step: float, min_pixels: int) -> tuple[list[int], list[float]]:
+    """:func:`ground_profile`'s walk from near to far over the sorted ``key``
+    (bin * ``stride`` + height + ``offset``, in key units): each bin's median of
+    the heights within ``PROFILE_BAND_MM`` of the profile so far (an index into
+    the sorted run), followed where it moves by at most ``step`` mm."""
+    edges = np.searchsorted(key, np.arange(n_bins + 1) * stride)
+    bins, profile, level = [], [], 0.0
+    for k in range(n_bins):
+        base = k * stride + offset  # (key - base: the height in key units)
         part = key[edges[k] : edges[k + 1]]
         a = np.searchsorted(part, base + (level - PROFILE_BAND_MM) * _KEY_UNITS, side="right")  # (strictly within the band)
         b = np.searchsorted(part, base + (level + PROFILE_BAND_MM) * _KEY_UNITS, side="left")
         if b - a < min_pixels:
             continue
         mid = (a + b) // 2
-        m = (float(part[mid]) if (b - a) % 2 else 0.5 * (float(part[mid - 1]) + float(part[mid]))) - base
-        m /= _KEY_UNITS
+        m = ((float(part[mid]) if (b - a) % 2 else 0.5 * (float(part[mid - 1]) + float(part[mid]))) - base) / _KEY_UNITS
         if abs(m - level) <= step:
             level = m
-        centres.append((k + lo + 0.5) * bin_mm)
+        bins.append(k)
         profile.append(level)
-    return np.asarray(centres or [0.0]), np.asarray(profile or [0.0])
+    return bins, profile
 
 
 def trusted_min_disparity(*, fb: float, max_range_mm: float) -> float:

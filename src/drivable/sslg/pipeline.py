@@ -236,9 +236,10 @@ def _drivable_by_plane(
     )
 
 
-PROFILE_GRID = 4
-"""The ground profile is taken on every 4th pixel per axis (some 19 000 of a 640x480
-frame: a depth bin's median needs tens of them, not thousands)."""
+PROFILE_GRID = (3, 3)
+"""The ground profile is taken on every 3rd row and column (some 34 000 pixels of a
+640x480 frame: a depth bin's median needs tens of them, not thousands; a far bin a
+few rows deep is still seen)."""
 PROFILE_LUT_STEP = 0.02
 """Disparity step of the ground profile's lookup table (10 mm of depth at GMRPD's
 6 m range limit, less nearer)."""
@@ -249,18 +250,19 @@ def _follow_ground_profile(disparity: np.ndarray, ground_disp: np.ndarray, fb: f
     """The ground's disparity under each pixel where the ground bends along the
     view: the plane's ``d_g`` raised by ``d P(Z) / h``, with ``P(Z)`` the
     slope-limited profile of :func:`~drivable.sslg.ground.ground_profile` (taken
-    on every 4th pixel), so that the heights above it
+    on the ``PROFILE_GRID``), so that the heights above it
     (:func:`~drivable.sslg.ground.height_above_ground`) are the plane's minus
     ``P(Z)`` and the trusted range and the holes are judged on the bent ground
     too.  The correction is a function of the pixel's disparity alone, looked up
     in a table (no division per pixel)."""
-    sub = disparity[::PROFILE_GRID, ::PROFILE_GRID]
-    sub_height = height_above_ground(sub, ground_disp[::PROFILE_GRID, ::PROFILE_GRID], camera_height_mm)
+    rows, cols = PROFILE_GRID
+    sub = disparity[::rows, ::cols]
+    sub_height = height_above_ground(sub, ground_disp[::rows, ::cols], camera_height_mm)
     with np.errstate(divide="ignore", invalid="ignore"):
         sub_depth = np.float32(fb) / sub
         max_depth = fb / d_min if d_min > 0 else float(np.nanmax(np.where(np.isfinite(sub_depth), sub_depth, np.nan), initial=0.0))
         top = float(np.nanmax(sub, initial=0.0))
-    centres, profile = ground_profile(sub_height, sub_depth, max_depth_mm=max_depth, min_pixels=PROFILE_MIN_PIXELS // PROFILE_GRID**2)
+    centres, profile = ground_profile(sub_height, sub_depth, max_depth_mm=max_depth, min_pixels=PROFILE_MIN_PIXELS // (rows * cols))
     if not np.any(profile != 0) or not top > 0:
         return ground_disp
     lut_d = np.arange(1, int(top / PROFILE_LUT_STEP) + 2) * PROFILE_LUT_STEP
