@@ -8,16 +8,16 @@ are grouped into connected components and each one's footprint is measured on
 the ground plane (its points projected onto the plane): an object on a walkway
 (a cone, a box, a bag, a step) covers well under two metres, a boundary runs
 along the walkway or across it for several.  A raised structure longer than
-``max_footprint_mm`` is a boundary, and so is every anomaly that touches it; a
+``max_footprint_mm`` is a boundary, and so is every anomaly mostly bounded by it; a
 shorter one that touches the drivable area stands on it, and is a candidate
 anomaly even where no drivable area encloses it (at the far edge of the
 drivable area, at the image border, rising into the background).  It stands on
 it when a tenth of the pixels around it are drivable, or when half of its bottom
 edge rests on drivable ground (a pole taller than the camera touches the ground
 only with its foot), or on an object that stands (a part split off by a band of
-missing depth, a box on a box).  The structures are grouped on every second pixel
-per axis (``GRID``): a boundary is metres long, an object decimetres, and the
-masks are returned at full size.
+missing depth, a box on a box).  The structures are grouped on blocks of 2x2
+pixels (``GRID``): a boundary is metres long, an object decimetres, and the masks
+are returned at full size.
 """
 
 from __future__ import annotations
@@ -36,8 +36,9 @@ MAX_OBJECT_FOOTPRINT_MM = 2000.0
 """The longest footprint of a road anomaly: GMRPD's (traffic cones, boxes, bags,
 bottles, bricks, fallen signs) and steps measure well under 1.5 m across."""
 GRID = 2
-"""The structures are grouped on every ``GRID``-th pixel per axis (a quarter of the
-work: the footprints are metres or decimetres, and a 1-pixel detail changes none)."""
+"""The structures are grouped on blocks of ``GRID`` x ``GRID`` pixels (a quarter of
+the work: the footprints are metres or decimetres; a block is raised where any of
+its pixels is, so that a thin rail stays whole)."""
 MIN_STRUCTURE_PIXELS = 30
 """Raised components smaller than this (full-size pixels) are left to the anomaly stages."""
 DEPTH_STEP = 0.2
@@ -53,6 +54,9 @@ pixels around it lie outside it."""
 MIN_GROUND_CONTACT = 0.1
 """A raised object stands on the drivable area when at least this share of the
 pixels around it is drivable..."""
+MIN_BOUNDARY_CONTACT = 0.1
+"""An anomaly belongs to a boundary when at least this share of the pixels around it
+is boundary (as an object stands on the drivable area by the same share of drivable)."""
 MIN_BASE_CONTACT = 0.5
 """...or when at least this share of its bottom edge rests on drivable ground (or on
 an object that stands): a tall thin object (a pole, a lamp post, a person) touches
@@ -161,7 +165,7 @@ def raised_structures(
     with np.errstate(invalid="ignore"):  # (beyond the range too: a wall runs on out of it)
         raised_full = (height_mm >= anomaly_height_mm) & ~drivable
     none = np.zeros(shape, bool), np.zeros(shape, bool)
-    raised, disparity_g, drivable_g = (np.ascontiguousarray(m[::GRID, ::GRID]) for m in (raised_full, disparity, drivable))
+    raised, drivable_g, disparity_g = _pooled(raised_full), _pooled(drivable), _pooled(disparity)  # (disparity: the nearest)
     roi = bounding_slices(raised, margin=1)
     if roi is None:
         return none
@@ -176,6 +180,25 @@ def raised_structures(
     boundary = _component_masks(comp, stats, long)
     objects = cv2.dilate(_component_masks(comp, stats, standing).view(np.uint8), np.ones((3, 3), np.uint8)).view(bool) & ~boundary
     return _full_size(boundary, shape) & raised_full, _full_size(objects, shape) & raised_full & near  # (objects: with their outline)
+
+
+def _pooled(image: np.ndarray) -> np.ndarray:
+    """The ``GRID`` map of a mask (any pixel of each block) or of a disparity map (its
+    largest valid value, NaN where none is): a rail one pixel thin stays whole."""
+    h, w = image.shape
+    pad = (-h) % GRID, (-w) % GRID
+    if any(pad):
+        image = np.pad(image, ((0, pad[0]), (0, pad[1])), constant_values=False if image.dtype == bool else np.nan)
+    combine = np.logical_or if image.dtype == bool else np.fmax  # (fmax: NaN only where all are)
+    rows = image.reshape(image.shape[0] // GRID, GRID, image.shape[1])  # (the rows of a block, then its columns)
+    out = rows[:, 0].copy()
+    for k in range(1, GRID):
+        combine(out, rows[:, k], out=out)
+    cols = out.reshape(out.shape[0], out.shape[1] // GRID, GRID)
+    out = cols[..., 0].copy()
+    for k in range(1, GRID):
+        combine(out, cols[..., k], out=out)
+    return out
 
 
 def _full_size(grid_mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -274,16 +297,19 @@ def _component_masks(comp: np.ndarray, stats: np.ndarray, keep: np.ndarray) -> n
 
 
 def drop_boundary_anomalies(anomaly: np.ndarray, boundary: np.ndarray) -> np.ndarray:
-    """The anomaly mask without its 8-connected components that touch a boundary."""
+    """The anomaly mask without its 8-connected components that belong to a
+    boundary: at least ``MIN_BOUNDARY_CONTACT`` of the pixels around them are
+    boundary (the foot of a wall, a strip along a hedge).  An object that a
+    boundary's corner merely touches stays."""
     anomaly = check_mask(anomaly, "anomaly")
     if not boundary.any() or not anomaly.any():
         return anomaly
     roi = bounding_slices(anomaly, margin=1)  # (anomalies are small: work around them only)
-    near = cv2.dilate(boundary[roi].view(np.uint8), np.ones((3, 3), np.uint8)) > 0
     a = anomaly[roi]
     n, comp = cv2.connectedComponents(a.view(np.uint8), connectivity=8)
-    touching = np.bincount(comp[near & a], minlength=n) > 0
-    touching[0] = False
+    on_boundary, around = touching_counts(comp, n, boundary[roi], np.ones(a.shape, bool))
+    belongs = on_boundary >= MIN_BOUNDARY_CONTACT * np.maximum(around, 1)
+    belongs[0] = False
     out = anomaly.copy()
-    out[roi] = a & ~touching[comp]
+    out[roi] = a & ~belongs[comp]
     return out
