@@ -105,21 +105,28 @@ def imresize_bicubic(image: np.ndarray, out_shape: tuple[int, int]) -> np.ndarra
     scales = [out_shape[0] / a.shape[0], out_shape[1] / a.shape[1]]
     if scales[1] < scales[0]:  # columns first
         a = _round_u8(_resize_axis1(a, out_shape[1]), is_u8)
-        return _as_output(_round_u8(_resize_axis0(a, out_shape[0]), is_u8), is_u8)
+        return _as_output(_resize_axis0(a, out_shape[0]), is_u8)
     a = _round_u8(_resize_axis0(a, out_shape[0]), is_u8)
-    return _as_output(_round_u8(_resize_axis1(a, out_shape[1]), is_u8), is_u8)
+    return _as_output(_resize_axis1(a, out_shape[1]), is_u8)
 
 
 def _round_u8(a: np.ndarray, is_u8: bool) -> np.ndarray:
-    """After each pass, uint8 input is rounded and saturated (in place)."""
+    """After the first pass, uint8 input is rounded half up and saturated (in place)."""
     if is_u8:
-        np.floor(a + 0.5, out=a)
+        np.add(a, np.float32(0.5), out=a)
+        np.floor(a, out=a)
         np.clip(a, 0, 255, out=a)
     return a
 
 
 def _as_output(a: np.ndarray, is_u8: bool) -> np.ndarray:
-    return a.astype(np.uint8) if is_u8 else a
+    """After the last pass: uint8 input rounded half up and saturated (``floor(a + 0.5)``
+    is the truncation of ``a + 0.5`` once that is clipped to 0..255)."""
+    if not is_u8:
+        return a
+    np.add(a, np.float32(0.5), out=a)
+    np.clip(a, 0, 255, out=a)
+    return a.astype(np.uint8)
 
 
 def _resize_axis1(a: np.ndarray, out_len: int) -> np.ndarray:
