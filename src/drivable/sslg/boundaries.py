@@ -14,7 +14,8 @@ anomaly even where no drivable area encloses it (at the far edge of the
 drivable area, at the image border, rising into the background).  It stands on
 it when a tenth of the pixels around it are drivable, or when half of its bottom
 edge rests on drivable ground (a pole taller than the camera touches the ground
-only with its foot), or on an object that stands (a part split off by a band of
+only with its foot; not where the image's side cuts it, which may be a hedge's
+end), or on an object that stands (a part split off by a band of
 missing depth, a box on a box).  The structures are grouped on blocks of 2x2
 pixels (``GRID``): a boundary is metres long, an object decimetres, and the masks
 are returned at full size.
@@ -38,7 +39,7 @@ bottles, bricks, fallen signs) and steps measure well under 1.5 m across."""
 GRID = 2
 """The structures are grouped on blocks of ``GRID`` x ``GRID`` pixels (a quarter of
 the work: the footprints are metres or decimetres; a block is raised where any of
-its pixels is, so that a thin rail stays whole)."""
+its pixels is, so that a thin rail stays whole, and drivable where all are)."""
 MIN_STRUCTURE_PIXELS = 30
 """Raised components smaller than this (full-size pixels) are left to the anomaly stages."""
 DEPTH_STEP = 0.2
@@ -165,7 +166,7 @@ def raised_structures(
     with np.errstate(invalid="ignore"):  # (beyond the range too: a wall runs on out of it)
         raised_full = (height_mm >= anomaly_height_mm) & ~drivable
     none = np.zeros(shape, bool), np.zeros(shape, bool)
-    raised, drivable_g, disparity_g = _pooled(raised_full), _pooled(drivable), _pooled(disparity)  # (disparity: the nearest)
+    raised, drivable_g, disparity_g = _pooled(raised_full), _pooled(drivable, every=True), _pooled(disparity)  # (disparity: the nearest)
     roi = bounding_slices(raised, margin=1)
     if roi is None:
         return none
@@ -182,14 +183,15 @@ def raised_structures(
     return _full_size(boundary, shape) & raised_full, _full_size(objects, shape) & raised_full & near  # (objects: with their outline)
 
 
-def _pooled(image: np.ndarray) -> np.ndarray:
-    """The ``GRID`` map of a mask (any pixel of each block) or of a disparity map (its
-    largest valid value, NaN where none is): a rail one pixel thin stays whole."""
+def _pooled(image: np.ndarray, every: bool = False) -> np.ndarray:
+    """The ``GRID`` map of a mask (any pixel of each block, or with ``every`` all of
+    them) or of a disparity map (its largest valid value, NaN where none is): a
+    rail one pixel thin stays whole, and the drivable area does not grow."""
     h, w = image.shape
     pad = (-h) % GRID, (-w) % GRID
     if any(pad):
-        image = np.pad(image, ((0, pad[0]), (0, pad[1])), constant_values=False if image.dtype == bool else np.nan)
-    combine = np.logical_or if image.dtype == bool else np.fmax  # (fmax: NaN only where all are)
+        image = np.pad(image, ((0, pad[0]), (0, pad[1])), constant_values=every if image.dtype == bool else np.nan)
+    combine = (np.logical_and if every else np.logical_or) if image.dtype == bool else np.fmax  # (fmax: NaN only where all are)
     rows = image.reshape(image.shape[0] // GRID, GRID, image.shape[1])  # (the rows of a block, then its columns)
     out = rows[:, 0].copy()
     for k in range(1, GRID):
@@ -217,7 +219,8 @@ def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_foo
     at_border = _leaving_view(comp, n, stats, disparity, big & (footprint > BORDER_FOOTPRINT_MM) & (footprint <= max_footprint_mm))
     long = big & ((footprint > max_footprint_mm) | (at_border & (footprint > BORDER_FOOTPRINT_MM)))
     standing = big & ~long & (contact >= MIN_GROUND_CONTACT * np.maximum(around, 1))
-    standing |= _resting_on(comp, n, big & ~long & ~standing, drivable, np.zeros(n, bool))
+    at_side = (stats[:, 0] == 0) | (stats[:, 0] + stats[:, 2] == comp.shape[1])  # (its foot proves nothing: a hedge's end)
+    standing |= _resting_on(comp, n, big & ~long & ~standing & ~at_side, drivable, np.zeros(n, bool))
     on_top = _just_above(stats, sized & ~big, standing)  # (...unless it rests on what stands: stacked, or split by a dropout)
     if on_top.any():
         on_top = _resting_on(comp, n, on_top, drivable, standing)
