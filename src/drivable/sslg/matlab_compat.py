@@ -261,7 +261,9 @@ def hough(bw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     y, x = np.nonzero(bw)
     t = np.deg2rad(theta)
     r = x[:, None] * np.cos(t)[None, :] + y[:, None] * np.sin(t)[None, :]
-    r_idx = round_half_away(r - rho[0]).astype(np.int64)
+    r -= rho[0]  # (>= 0, since |r| <= q: MATLAB's round is floor(r + 0.5) there)
+    r += 0.5
+    r_idx = np.floor(r, out=r).astype(np.int64)
     flat = r_idx * theta.size + np.arange(theta.size)[None, :]
     H = np.bincount(flat.ravel(), minlength=rho.size * theta.size).reshape(rho.size, theta.size)
     return H, theta, rho

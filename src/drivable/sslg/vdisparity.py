@@ -96,7 +96,9 @@ def steerable_responses(
     out = np.empty((len(angles_deg),) + src.shape, np.float32)
     for k, a in enumerate(angles_deg):
         t = -np.deg2rad(a)
-        out[k] = np.cos(t) ** 2 * i2a + np.sin(t) ** 2 * i2c - 2 * np.cos(t) * np.sin(t) * i2b
+        c, s, cs = float(np.cos(t) ** 2), float(np.sin(t) ** 2), float(2 * np.cos(t) * np.sin(t))  # (Python floats: float32 stays)
+        out[k] = cv2.addWeighted(i2a, c, i2c, s, 0.0)
+        out[k] -= np.float32(cs) * i2b
     return out
 
 
