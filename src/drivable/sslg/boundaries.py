@@ -39,7 +39,8 @@ bottles, bricks, fallen signs) and steps measure well under 1.5 m across."""
 GRID = 2
 """The structures are grouped on blocks of ``GRID`` x ``GRID`` pixels (a quarter of
 the work: the footprints are metres or decimetres; a block is raised where any of
-its pixels is, so that a thin rail stays whole, and drivable where all are)."""
+its pixels is, so that a thin rail stays whole; drivable likewise, so that it
+reaches a pole's foot)."""
 MIN_STRUCTURE_PIXELS = 30
 """Raised components smaller than this (full-size pixels) are left to the anomaly stages."""
 DEPTH_STEP = 0.2
@@ -166,7 +167,7 @@ def raised_structures(
     with np.errstate(invalid="ignore"):  # (beyond the range too: a wall runs on out of it)
         raised_full = (height_mm >= anomaly_height_mm) & ~drivable
     none = np.zeros(shape, bool), np.zeros(shape, bool)
-    raised, drivable_g, disparity_g = _pooled(raised_full), _pooled(drivable, every=True), _pooled(disparity)  # (disparity: the nearest)
+    raised, drivable_g, disparity_g = _pooled(raised_full), _pooled(drivable), _pooled(disparity)  # (disparity: the nearest)
     roi = bounding_slices(raised, margin=1)
     if roi is None:
         return none
@@ -183,15 +184,15 @@ def raised_structures(
     return _full_size(boundary, shape) & raised_full, _full_size(objects, shape) & raised_full & near  # (objects: with their outline)
 
 
-def _pooled(image: np.ndarray, every: bool = False) -> np.ndarray:
-    """The ``GRID`` map of a mask (any pixel of each block, or with ``every`` all of
-    them) or of a disparity map (its largest valid value, NaN where none is): a
-    rail one pixel thin stays whole, and the drivable area does not grow."""
+def _pooled(image: np.ndarray) -> np.ndarray:
+    """The ``GRID`` map of a mask (any pixel of each block) or of a disparity map (its
+    largest valid value, NaN where none is): a rail one pixel thin stays whole, and
+    the drivable area reaches a pole's foot."""
     h, w = image.shape
     pad = (-h) % GRID, (-w) % GRID
     if any(pad):
-        image = np.pad(image, ((0, pad[0]), (0, pad[1])), constant_values=every if image.dtype == bool else np.nan)
-    combine = (np.logical_and if every else np.logical_or) if image.dtype == bool else np.fmax  # (fmax: NaN only where all are)
+        image = np.pad(image, ((0, pad[0]), (0, pad[1])), constant_values=False if image.dtype == bool else np.nan)
+    combine = np.logical_or if image.dtype == bool else np.fmax  # (fmax: NaN only where all are)
     rows = image.reshape(image.shape[0] // GRID, GRID, image.shape[1])  # (the rows of a block, then its columns)
     out = rows[:, 0].copy()
     for k in range(1, GRID):
