@@ -116,9 +116,65 @@ def imap_in_workers(func: Callable[[T], R], tasks: Iterable[T], workers: int) ->
 
 
 def _pool(workers: int):
-    methods = mp.get_all_start_methods()
-    ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
-    return ctx.Pool(workers, initializer=init_worker)
+    """A pool whose workers start with Ctrl-C ignored and that is never left half
+    made: a SIGINT to the process group while a worker starts (before
+    :func:`init_worker`) must print no traceback, in the worker or in one whose
+    pool was abandoned before it finished starting.  The workers inherit the ignored
+    SIGINT from the fork server (or, spawned, from this process), which is started
+    while this process ignores SIGINT for a moment; a Ctrl-C that comes while the
+    pool is being made is held back, and then ends the pool and is raised."""
+    method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+    ctx = mp.get_context(method)
+    if method == "forkserver":
+        from multiprocessing import forkserver
+
+        with _sigint_ignored():
+            forkserver.ensure_running()  # (a no-op once it runs)
+    with _sigint_ignored() if method == "spawn" else _sigint_held() as held:
+        pool = ctx.Pool(workers, initializer=init_worker)
+    if held:
+        pool.terminate()
+        pool.join()
+        held[0](signal.SIGINT, None)  # (the handler it was held from: Ctrl-C's KeyboardInterrupt)
+    return pool
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[list]:
+    """SIGINT ignored in the block (main thread only; elsewhere nothing changes)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield []
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield []
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextmanager
+def _sigint_held() -> Iterator[list]:
+    """SIGINT held back in the block (main thread only): the yielded list gets the
+    handler it was held from when one came, for the caller to call once it is safe."""
+    import threading
+
+    held: list = []
+    if threading.current_thread() is not threading.main_thread():
+        yield held
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def hold(signum: int, frame: object) -> None:
+        if callable(previous) and not held:
+            held.append(previous)
+
+    signal.signal(signal.SIGINT, hold)
+    try:
+        yield held
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def imap_stream_in_workers(func: Callable[[T], R], tasks: Iterable[T], workers: int, window: int | None = None) -> Iterator[R]:
