@@ -470,3 +470,19 @@ def test_bad_arguments_are_one_line_errors(data, tmp_path, capsys, argv, expecte
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and expected in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_workers_start_with_ctrl_c_ignored():
+    # a SIGINT to the process group while a worker is still starting must not reach it
+    # (before init_worker runs): the fork server the workers come from ignores it
+    import multiprocessing as mp
+
+    from drivable.parallel import _pool
+
+    if "forkserver" not in mp.get_all_start_methods():
+        pytest.skip("no fork server on this platform")
+    with _pool(1) as pool:
+        assert pool.map(signal.getsignal, [signal.SIGINT]) == [signal.SIG_IGN]
+    with mp.get_context("forkserver").Pool(1) as bare:  # (no initializer: what a worker starts with)
+        assert bare.map(signal.getsignal, [signal.SIGINT]) == [signal.SIG_IGN]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
