@@ -104,3 +104,30 @@ def test_a_pole_split_by_a_dropout_stands_whole():
 def test_what_floats_above_the_ground_does_not_stand_on_it():
     r, pole = _pole_scene(lift_mm=300)  # no depth on the lowest 30 cm: the rest rests on nothing seen
     assert (r.label[pole] == 2).mean() < 0.2
+
+
+def test_an_anomaly_is_dropped_with_a_boundary_only_when_it_lines_it():
+    from drivable.sslg.boundaries import drop_boundary_anomalies
+
+    boundary = np.zeros((60, 80), bool)
+    boundary[:20, :] = True  # a wall across the top
+    boundary[40, 70] = True  # a speck of it further down
+    anomaly = np.zeros_like(boundary)
+    anomaly[20:23, 5:60] = True  # a strip along the wall's foot
+    anomaly[35:50, 62:70] = True  # an object whose corner meets the speck
+    kept = drop_boundary_anomalies(anomaly, boundary)
+    assert not kept[20:23].any()  # (a tenth of its outline and more is wall)
+    assert kept[35:50, 62:70].all()  # (one pixel of it is not)
+
+
+def test_a_rail_one_pixel_thin_stays_one_structure_on_the_grid():
+    from drivable.sslg.boundaries import _pooled
+
+    rail = np.zeros((40, 60), bool)
+    rail[13, :] = True  # (an odd row: sampling every second row would lose it)
+    rail[:, 31] = True
+    pooled = _pooled(rail)
+    assert pooled.shape == (20, 30) and pooled[6].all() and pooled[:, 15].all()
+    d = np.full((3, 3), np.nan, np.float32)
+    d[0, 1], d[2, 2] = 4.0, 7.0
+    assert np.array_equal(_pooled(d), np.array([[4.0, np.nan], [np.nan, 7.0]], np.float32), equal_nan=True)
