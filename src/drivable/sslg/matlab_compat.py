@@ -32,9 +32,13 @@ __all__ = [
 
 
 def round_half_away(x: np.ndarray | float) -> np.ndarray:
-    """MATLAB ``round``: halves go away from zero (numpy rounds them to even)."""
+    """MATLAB ``round``: halves go away from zero (numpy rounds them to even):
+    ``copysign(floor(|x| + 0.5), x)``, in one new array (NaN stays NaN)."""
     x = np.asarray(x, dtype=np.float64)
-    return np.sign(x) * np.floor(np.abs(x) + 0.5)
+    out = np.abs(x, out=np.empty_like(x))
+    out += 0.5
+    np.floor(out, out=out)
+    return np.copysign(out, x, out=out)
 
 
 # --------------------------------------------------------------------------- imresize
@@ -261,9 +265,7 @@ def hough(bw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     y, x = np.nonzero(bw)
     t = np.deg2rad(theta)
     r = x[:, None] * np.cos(t)[None, :] + y[:, None] * np.sin(t)[None, :]
-    r -= rho[0]  # (>= 0, since |r| <= q: MATLAB's round is floor(r + 0.5) there)
-    r += 0.5
-    r_idx = np.floor(r, out=r).astype(np.int64)
+    r_idx = round_half_away(r - rho[0]).astype(np.int64)
     flat = r_idx * theta.size + np.arange(theta.size)[None, :]
     H = np.bincount(flat.ravel(), minlength=rho.size * theta.size).reshape(rho.size, theta.size)
     return H, theta, rho

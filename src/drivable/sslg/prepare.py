@@ -92,12 +92,8 @@ def _prepare_matlab(rgb: np.ndarray, depth: np.ndarray, valid: np.ndarray, camer
             disp_full = np.where(valid, camera.fb / depth.astype(np.float64), np.inf)
     d = mc.imresize_bicubic(disp_full, out_shape)
     d[np.isinf(d)] = 0.0  # the demo's quirk: -inf/inf -> disparity 0, NaN stays
-    nan = np.isnan(d)
-    rounded = np.abs(d)  # MATLAB's round, in place: copysign(floor(|d| + 0.5), d)
-    rounded += 0.5
-    np.floor(rounded, out=rounded)
-    np.copysign(rounded, d, out=rounded)
-    rounded[nan] = -1
+    rounded = mc.round_half_away(d)
+    rounded[np.isnan(d)] = -1
     d_int = rounded.astype(np.int32)
     disparity = d.astype(np.float32)
     disparity[~(d > 0)] = np.nan  # (NaN is not > 0 either)
