@@ -52,6 +52,8 @@ class SSLGResult:
     lines: LineReading | None = None
     plane: GroundPlane | None = None
     drivable_initial: np.ndarray | None = None
+    """The band around the ground line (Eq. 5); in default mode only on the pixels the
+    plane fit reads (every ``FIT_STRIDE``-th per axis), False elsewhere."""
     drivable: np.ndarray | None = None
     anomaly_region: np.ndarray | None = None
     drivable_label: np.ndarray | None = None
