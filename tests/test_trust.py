@@ -354,12 +354,26 @@ def test_kill_9_at_random_moments_then_resume_gives_the_uninterrupted_outputs(da
             assert got[key] == want[key], f"{name}: {key} differs from the uninterrupted run"
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    """A command started from a terminal has SIGINT's default action; a background
+    job (this suite run with ``&``) has it ignored, and its children inherit that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigterm_and_ctrl_c_stop_cleanly_with_a_summary(data, tmp_path):
     # SIGTERM goes to the command; Ctrl-C's SIGINT to its whole process group (workers included)
+    many = tmp_path / "many"  # (the real frames four times over: the batch still runs when the signal comes)
+    for sub in ("rgb", "depth_u16"):
+        (many / sub).mkdir(parents=True)
+        for f in sorted((data / sub).glob("*.png")):
+            for k in range(4):
+                shutil.copy(f, many / sub / f"{f.stem}-{k}{f.suffix}")
+    data = many
     for sig, status, group, workers in ((signal.SIGTERM, 143, False, "2"), (signal.SIGINT, 130, True, "2"), (signal.SIGTERM, 143, False, "1")):
         out = tmp_path / f"out-{sig}-{workers}"
         p = subprocess.Popen(CLI + ["label", str(data), "--out", str(out), "--vis", "--workers", workers, "--quiet"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                             preexec_fn=_ctrl_c_as_in_a_terminal)
         for _ in range(400):  # wait until the batch runs
             if (out / MANIFEST).is_file():
                 break
@@ -371,7 +385,7 @@ def test_sigterm_and_ctrl_c_stop_cleanly_with_a_summary(data, tmp_path):
         assert "Traceback" not in err and "BrokenPipe" not in err, err
         assert "stopped:" in err and "re-run the same command" in err, err
         assert subprocess.run(CLI + ["label", str(data), "--out", str(out), "--vis", "--quiet"], capture_output=True).returncode == 0
-        assert len(list((out / "label").glob("*.json"))) == 5
+        assert len(list((out / "label").glob("*.json"))) == 20
 
 
 def test_a_closed_pipe_is_not_a_traceback(data, tmp_path):
@@ -481,8 +495,9 @@ def test_workers_start_with_ctrl_c_ignored():
 
     if "forkserver" not in mp.get_all_start_methods():
         pytest.skip("no fork server on this platform")
+    before = signal.getsignal(signal.SIGINT)  # (SIG_IGN where the suite runs as a background job)
     with _pool(1) as pool:
         assert pool.map(signal.getsignal, [signal.SIGINT]) == [signal.SIG_IGN]
     with mp.get_context("forkserver").Pool(1) as bare:  # (no initializer: what a worker starts with)
         assert bare.map(signal.getsignal, [signal.SIGINT]) == [signal.SIG_IGN]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
