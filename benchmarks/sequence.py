@@ -1,11 +1,11 @@
 """Smoothing the ground over time, measured on synthetic drives (``synth --sequence``).
 
-    python benchmarks/sequence.py [--sequences 4] [--n 60] [--weights 0 0.3 0.5 0.7] [--cameras d415 d435]
+    python benchmarks/sequence.py [--sequences 4] [--n 60] [--smoothing none 0.5 d0.4 0.5+d0.4] [--cameras d415 d435]
 
 Each sequence is one drive through one scene at 1 m/s and 30 fps with the
 camera rocking as ``drivable.synth.sequence.Motion`` describes; every frame is
-labelled in default mode with the ground tracker at each weight (none: every frame
-on its own).  Printed per camera and weight: pooled mIoU and anomaly IoU
+labelled in default mode with each smoothing: ``none`` (every frame on its own), a
+ground tracker's weight ``W``, depth smoothing ``dA`` (alpha A), or both, ``W+dA``.  Printed per camera and weight: pooled mIoU and anomaly IoU
 against the exact labels, the camera height and pitch errors (mean and worst),
 the pose jitter (standard deviation of the frame-to-frame change of the pitch
 error: what the estimate shakes beyond the true motion), the label flicker (share
@@ -33,7 +33,7 @@ from drivable.dataset import list_frames, read_depth, read_label, read_rgb  # no
 from drivable.geometry import default_geometry  # noqa: E402
 from drivable.metrics import ConfusionAccumulator, label_flicker  # noqa: E402
 from drivable.sslg import generate_label, params_for_mode  # noqa: E402
-from drivable.sslg.tracking import PREVIOUS_FRAMES, GroundTracker  # noqa: E402
+from drivable.sslg.tracking import PREVIOUS_FRAMES, stream_tracker  # noqa: E402
 from drivable.synth import SynthConfig, generate_dataset  # noqa: E402
 from drivable.synth.scene import ranges_for  # noqa: E402
 from drivable.synth.sequence import Motion  # noqa: E402
@@ -52,14 +52,26 @@ def drive(root: Path, camera_name: str, seed: int, n: int, motion: Motion) -> li
     return frames
 
 
-def label_drive(frames: list[dict], camera_name: str, weight: float | None, acc: ConfusionAccumulator) -> dict:
+def smoothing(spec: str) -> tuple[float | None, float | None]:
+    """``none``, ``W``, ``dA`` or ``W+dA``: (ground tracking weight, depth smoothing alpha)."""
+    weight = alpha = None
+    for part in spec.split("+"):
+        if part.startswith("d"):
+            alpha = float(part[1:])
+        elif part != "none":
+            weight = float(part)
+    return weight, alpha
+
+
+def label_drive(frames: list[dict], camera_name: str, spec: str, acc: ConfusionAccumulator) -> dict:
     camera = CAMERAS[camera_name]
     geometry = default_geometry(camera)
     params = params_for_mode("default")
-    tracker = None if weight is None else GroundTracker(weight=weight)
+    tracker = stream_tracker(camera, geometry, *smoothing(spec))
     labels, dh, dp, held = [], [], [], 0
     for f in frames:
-        r = generate_label(f["rgb"], f["depth"], params, camera, geometry, prior=tracker.prior() if tracker else None)
+        r = generate_label(f["rgb"], f["depth"], params, camera, geometry, prior=tracker.prior() if tracker else None,
+                           smoother=tracker.smoother if tracker else None)
         if tracker is not None:
             tracker.after(r)
         acc.add(r.label, f["label"])
@@ -81,7 +93,8 @@ def main() -> None:
     ap.add_argument("--sequences", type=int, default=4)
     ap.add_argument("--n", type=int, default=60)
     ap.add_argument("--seed", type=int, default=5)
-    ap.add_argument("--weights", nargs="+", default=["none", "0", "0.5"], help="tracker weights; none: every frame on its own")
+    ap.add_argument("--smoothing", nargs="+", default=["none", "0.5", "d0.4", "0.5+d0.4"],
+                    help="none: every frame on its own; W: ground tracker weight W; dA: depth smoothing alpha A; W+dA: both")
     ap.add_argument("--cameras", nargs="+", default=["d415", "d435"])
     ap.add_argument("--wobble", type=float, nargs=3, default=None, metavar=("PITCH", "ROLL", "HEIGHT_MM"),
                     help="the camera's rocking (default: Motion()'s); 0 0 0 for a camera that glides")
@@ -90,16 +103,15 @@ def main() -> None:
     motion = Motion() if args.wobble is None else Motion(pitch_deg=args.wobble[0], roll_deg=args.wobble[1], height_m=args.wobble[2] / 1000)
     print(f"{args.sequences} drives of {args.n} frames per camera (1 m/s, 30 fps, {motion.pitch_deg} deg pitch, "
           f"{motion.roll_deg} deg roll and {1000 * motion.height_m:g} mm rocking); default mode against the exact labels and poses\n")
-    print("| camera | weight | mIoU | anomaly IoU | height error cm (mean / max) | pitch error deg (mean / max) "
+    print("| camera | smoothing | mIoU | anomaly IoU | height error cm (mean / max) | pitch error deg (mean / max) "
           "| pose jitter deg | label flicker % (exact labels) | ground from previous frames |")
     print("|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for cam in args.cameras:
             drives = [drive(Path(tmp), cam, args.seed + k, args.n, motion) for k in range(args.sequences)]
-            for name in args.weights:
-                w = None if name == "none" else float(name)
+            for name in args.smoothing:
                 acc = ConfusionAccumulator(default_geometry(CAMERAS[cam]))
-                runs = [label_drive(frames, cam, w, acc) for frames in drives]
+                runs = [label_drive(frames, cam, name, acc) for frames in drives]
                 s = acc.scores()
                 dh = np.abs(np.concatenate([r["dh"] for r in runs]))
                 dp = np.abs(np.concatenate([r["dp"] for r in runs]))
@@ -107,9 +119,9 @@ def main() -> None:
                 flicker = np.mean([r["flicker"] for r in runs])
                 true_flicker = np.mean([r["true_flicker"] for r in runs])
                 held = sum(r["held"] for r in runs)
-                print(f"| {cam} | {name} | {100 * s.miou:.1f} | {100 * s.classes['anomaly'].iou:.1f} | "
+                print(f"| {cam} | {name} | {100 * s.miou:.2f} | {100 * s.classes['anomaly'].iou:.2f} | "
                       f"{np.nanmean(dh):.2f} / {np.nanmax(dh):.2f} | {np.nanmean(dp):.3f} / {np.nanmax(dp):.3f} | {jitter:.3f} | "
-                      f"{100 * flicker:.2f} ({100 * true_flicker:.2f}) | {held} of {len(dh)} |", flush=True)
+                      f"{100 * flicker:.3f} ({100 * true_flicker:.3f}) | {held} of {len(dh)} |", flush=True)
 
 
 if __name__ == "__main__":

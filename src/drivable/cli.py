@@ -188,7 +188,7 @@ def _parser_baseline(sub) -> None:
     p.add_argument("--split", choices=["train", "val", "test"], default=None, help="label only the frames of this split list")
     p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(mode="default", ground_tracking=None)
+    p.set_defaults(mode="default", ground_tracking=None, depth_smoothing=None)
     _add_camera_flags(p)
     _add_bag_flags(p)
 
@@ -210,6 +210,10 @@ def _add_tracking_flag(p) -> None:
                    help="the frames are one stream (in order): a frame whose ground is missing or moved more than a camera "
                         "moves in one frame keeps the previous frames' ground, and WEIGHT (0-0.9) blends the previous "
                         "ground into each frame's (default mode; alone: 0, no blending; default: off, every frame on its own)")
+    p.add_argument("--depth-smoothing", type=float, nargs="?", const=0.4, default=None, metavar="ALPHA",
+                   help="the frames are one stream (in order): each pixel's disparity is blended with the previous frames' "
+                        "where it changed by less than twice the camera's depth error, ALPHA (0-1] being the new frame's "
+                        "share (the RealSense SDK's temporal filter; alone: 0.4; default: off)")
 
 
 def _open_bag(args: argparse.Namespace):
@@ -406,7 +410,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
     print(f"camera: {choice.camera.name} ({choice.source}); processing {g.crop_shape[1]}x{g.crop_shape[0]} "
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size,
-                   ground_tracking=args.ground_tracking, method=getattr(args, "method", "sslg"))
+                   ground_tracking=args.ground_tracking, depth_smoothing=args.depth_smoothing, method=getattr(args, "method", "sslg"))
     if stream is not None:
         t0 = time.perf_counter()
         outcomes = label_stream(stream, job, every=args.every, start_s=args.start, end_s=args.end, max_frames=args.max_frames,
@@ -637,9 +641,11 @@ def _run_engine(args: argparse.Namespace, choice):
     from .runtime import OnnxEngine, sslg_engine
 
     camera, geometry = (choice.camera, choice.geometry) if choice is not None else (None, None)
+    if args.engine != "sslg" and (args.ground_tracking is not None or args.depth_smoothing is not None):
+        raise UsageError("--ground-tracking and --depth-smoothing are the label generator's (--engine sslg); a network labels every frame on its own")
     if args.engine == "sslg":
         camera, geometry = camera or D415, geometry or GMRPD_GEOMETRY
-        return sslg_engine(camera, geometry, args.mode, args.ground_tracking), camera, geometry
+        return sslg_engine(camera, geometry, args.mode, args.ground_tracking, args.depth_smoothing), camera, geometry
     if args.engine.endswith(".onnx"):
         engine = OnnxEngine(args.engine, camera, geometry)
         return engine, engine.camera, engine.geometry

@@ -26,7 +26,7 @@ from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeomet
 from .parallel import run_in_workers
 from .baselines import BASELINE_PARAMS, BASELINES
 from .sslg import SSLGParams, generate_label, params_for_mode
-from .sslg.tracking import GroundTracker
+from .sslg.tracking import GroundTracker, stream_tracker
 
 __all__ = ["LabelJob", "FrameOutcome", "label_frame", "label_arrays", "label_frames", "label_dataset", "label_stream", "record_path",
            "job_settings"]
@@ -44,6 +44,9 @@ class LabelJob:
     ground_tracking: float | None = None
     """Frames in order as one stream: the ground tracker's weight
     (:class:`~drivable.sslg.tracking.GroundTracker`); None labels every frame on its own."""
+    depth_smoothing: float | None = None
+    """Frames in order as one stream, their depth smoothed over time with this
+    ``alpha`` (:class:`~drivable.sslg.depth_smoothing.DepthSmoother`); None: not."""
     method: str = "sslg"
     """``sslg`` (the label generator in ``mode``), or a baseline of
     :data:`~drivable.baselines.BASELINES` (``evd``, ``nlpr``)."""
@@ -51,8 +54,14 @@ class LabelJob:
     def __post_init__(self) -> None:
         if self.method != "sslg" and self.method not in BASELINES:
             raise ValueError(f"unknown method {self.method!r}: sslg, {', '.join(sorted(BASELINES))}")
-        if self.method != "sslg" and self.ground_tracking is not None:
-            raise ValueError("ground tracking is the label generator's; the baselines label every frame on its own")
+        if self.method != "sslg" and self.streamed:
+            raise ValueError("ground tracking and depth smoothing are the label generator's; the baselines label every frame on its own")
+        self.tracker()  # (a weight or alpha out of range is an error before anything is written)
+
+    @property
+    def streamed(self) -> bool:
+        """Whether the frames are one stream, labelled in order (ground tracking or depth smoothing)."""
+        return self.ground_tracking is not None or self.depth_smoothing is not None
 
     @property
     def title(self) -> str:
@@ -60,7 +69,7 @@ class LabelJob:
         return self.mode if self.method == "sslg" else self.method
 
     def tracker(self) -> GroundTracker | None:
-        return None if self.ground_tracking is None else GroundTracker(weight=self.ground_tracking)
+        return stream_tracker(self.camera, self.geometry, self.ground_tracking, self.depth_smoothing)
 
     @property
     def resolved_params(self) -> SSLGParams:
@@ -103,7 +112,8 @@ def label_arrays(name: str, rgb, depth, job: LabelJob, source: dict, t0: float |
     try:
         if job.method == "sslg":
             result = generate_label(rgb, depth, job.resolved_params, job.camera, job.geometry,
-                                    prior=tracker.prior() if tracker is not None else None)
+                                    prior=tracker.prior() if tracker is not None else None,
+                                    smoother=tracker.smoother if tracker is not None else None)
         else:
             result = BASELINES[job.method](rgb, depth, job.camera, job.geometry)
     except FrameError as exc:
@@ -152,8 +162,8 @@ def label_stream(stream, job: LabelJob, *, every: int = 1, start_s: float | None
 
     from .parallel import RESUME_HINT, imap_stream_in_workers, stopped_as
 
-    if workers > 1 and job.ground_tracking is not None:
-        raise DatasetError("ground tracking follows the frames in order, in one process: use one worker")
+    if workers > 1 and job.streamed:
+        raise DatasetError("ground tracking and depth smoothing follow the frames in order, in one process: use one worker")
     settings = {**job_settings(job, stream.path), "rgb_topic": stream.rgb_topic, "depth_topic": stream.depth_topic,
                 "every": every, "start_s": start_s, "end_s": end_s, "max_frames": max_frames, "tolerance_ns": stream.tolerance_ns}
     out = open_output_dir(job.out_dir, "label", settings, inputs=[stream.path], overwrite=overwrite)
@@ -179,7 +189,8 @@ def label_stream(stream, job: LabelJob, *, every: int = 1, start_s: float | None
 
 def job_settings(job: LabelJob, data_dir: str | Path) -> dict:
     """What makes two runs' labels the same: recorded in the output's manifest."""
-    method = ({"mode": job.mode, "params": asdict(job.resolved_params), "ground_tracking": job.ground_tracking} if job.method == "sslg"
+    method = ({"mode": job.mode, "params": asdict(job.resolved_params), "ground_tracking": job.ground_tracking,
+               "depth_smoothing": job.depth_smoothing} if job.method == "sslg"
               else {"method": job.method, "params": asdict(BASELINE_PARAMS[job.method])})
     return {"data": str(Path(data_dir).resolve()), **method, "camera": job.camera.as_dict(), "geometry": asdict(job.geometry),
             "vis": job.vis, "full_size": job.full_size}
@@ -195,8 +206,8 @@ def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress
     and most of the label generator release the GIL), so its time approaches
     the larger of decoding and labelling rather than their sum."""
     if workers > 1 and len(refs) > 1:
-        if job.ground_tracking is not None:
-            raise DatasetError("ground tracking follows the frames in order, in one process: use one worker")
+        if job.streamed:
+            raise DatasetError("ground tracking and depth smoothing follow the frames in order, in one process: use one worker")
         return run_in_workers(_run, [(r, job) for r in refs], workers, f"labelling ({job.title})", progress)
     return _label_prefetched(refs, job, progress)
 

@@ -44,19 +44,22 @@ class RunStats:
                 f"{self.dropped} dropped")
 
 
-def sslg_engine(camera: CameraModel, geometry: FrameGeometry, mode: str = "default", ground_tracking: float | None = None) -> Engine:
+def sslg_engine(camera: CameraModel, geometry: FrameGeometry, mode: str = "default", ground_tracking: float | None = None,
+                depth_smoothing: float | None = None) -> Engine:
     """The label generator as an engine; the record is the frame's summary.
-    ``ground_tracking``: the frames are one stream, the ground tracked over them
-    with this weight (:class:`~drivable.sslg.tracking.GroundTracker`)."""
+    ``ground_tracking``, ``depth_smoothing``: the frames are one stream, the ground
+    tracked over them with this weight and their depth smoothed with this alpha
+    (:func:`~drivable.sslg.tracking.stream_tracker`)."""
     from .sslg import generate_label, params_for_mode
-    from .sslg.tracking import GroundTracker
+    from .sslg.tracking import stream_tracker
 
     params = params_for_mode(mode)
-    tracker = None if ground_tracking is None else GroundTracker(weight=ground_tracking)
+    tracker = stream_tracker(camera, geometry, ground_tracking, depth_smoothing)
 
     def engine(rgb: np.ndarray, depth_mm: np.ndarray) -> tuple[np.ndarray, dict]:
         prior = tracker.prior() if tracker is not None else None
-        result = generate_label(rgb, camera.depth_to_mm(depth_mm), params, camera, geometry, prior=prior)
+        result = generate_label(rgb, camera.depth_to_mm(depth_mm), params, camera, geometry, prior=prior,
+                                smoother=tracker.smoother if tracker is not None else None)
         if tracker is not None:
             tracker.after(result)
         return result.label, result.summary()

@@ -19,6 +19,7 @@ from ..labels import CLASS_NAMES, DRIVABLE, UNKNOWN
 from .anomalies import describe_anomalies
 from .boundaries import drop_boundary_anomalies, raised_structures
 from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, plane_anomaly_region
+from .depth_smoothing import DepthSmoother
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line, drivable_from_plane
 from .fusion import final_label, fuse_anomaly_maps
 from .ground import (
@@ -318,6 +319,7 @@ def generate_label(
     camera: CameraModel = D415,
     geometry: FrameGeometry = GMRPD_GEOMETRY,
     prior: Prior | None = None,
+    smoother: DepthSmoother | None = None,
 ) -> SSLGResult:
     """Label one full-size frame (Fig. 3 end to end).
 
@@ -335,6 +337,9 @@ def generate_label(
         :mod:`~drivable.sslg.tracking`): blended with this frame's, or standing
         in for it where this frame's is missing or moved farther than a camera
         moves in one frame.
+    smoother : DepthSmoother, optional
+        The stream's depth filter over time (:mod:`~drivable.sslg.depth_smoothing`),
+        applied to the frame once it is in the processing geometry.
 
     Returns
     -------
@@ -350,6 +355,8 @@ def generate_label(
     """
     t0 = time.perf_counter()
     frame = prepare_frame(rgb, depth_mm, params, camera, geometry)
+    if smoother is not None:
+        frame = smoother(frame)
     result = generate_label_prepared(frame, params, camera, geometry, prior)
     prepare_ms = (time.perf_counter() - t0) * 1000.0 - sum(result.timings_ms.values())
     result.timings_ms = {"prepare": prepare_ms, **result.timings_ms}

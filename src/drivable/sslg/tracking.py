@@ -20,9 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import CameraModel, FrameGeometry
+from .depth_smoothing import DepthSmoother
 from .ground import GroundPlane
 
-__all__ = ["MAX_STEP", "PREVIOUS_FRAMES", "Prior", "with_prior", "GroundTracker"]
+__all__ = ["MAX_STEP", "PREVIOUS_FRAMES", "Prior", "with_prior", "GroundTracker", "stream_tracker"]
 
 MAX_STEP = {"height_m": 0.03, "pitch_deg": 2.0, "roll_deg": 2.0}
 """The most a camera's pose may change from the filtered ground in one frame:
@@ -82,12 +83,14 @@ class GroundTracker:
     constant is about ``weight / (1 - weight)`` frames (0.5: one frame); 0 blends
     nothing but still keeps the previous ground for a frame without one or with
     an outlying one.  ``max_age`` is how many frames in a row the previous ground
-    may stand in."""
+    may stand in.  ``smoother``: the stream's depth filter
+    (:mod:`~drivable.sslg.depth_smoothing`), passed to each frame with the prior."""
 
     weight: float = 0.0
     max_age: int = 5
     plane: GroundPlane | None = None
     age: int = 0
+    smoother: DepthSmoother | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.weight < 1.0 or self.max_age < 1:
@@ -108,3 +111,15 @@ class GroundTracker:
             self.plane, self.age = plane, 0
         elif self.plane is not None:
             self.age += 1
+
+
+def stream_tracker(camera: CameraModel, geometry: FrameGeometry, ground_tracking: float | None = None,
+                   depth_smoothing: float | None = None) -> GroundTracker | None:
+    """The state of a stream of ``camera``'s frames in ``geometry``: the ground tracked
+    with weight ``ground_tracking`` and the depth smoothed with ``alpha = depth_smoothing``
+    (either alone: the other off, a ground tracker of weight 0 holding the ground
+    of a frame without one); None when both are None (every frame on its own)."""
+    if ground_tracking is None and depth_smoothing is None:
+        return None
+    smoother = None if depth_smoothing is None else DepthSmoother(camera, geometry, alpha=depth_smoothing)
+    return GroundTracker(weight=0.0 if ground_tracking is None else ground_tracking, smoother=smoother)
