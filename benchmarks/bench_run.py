@@ -67,7 +67,9 @@ def main() -> None:
         os.environ["OMP_NUM_THREADS"] = str(threads)
         for source, (frames, camera) in sources.items():
             geometry = default_geometry(camera)
-            engines = {"sslg (default mode)": sslg_engine(camera, geometry)}
+            engines = {"sslg (default mode)": sslg_engine(camera, geometry),
+                       "sslg, --ground-tracking 0.5 --depth-smoothing 0.4": sslg_engine(camera, geometry, ground_tracking=0.5,
+                                                                                         depth_smoothing=0.4)}
             import onnxruntime as ort
 
             onnx = OnnxEngine(model, camera, geometry)
