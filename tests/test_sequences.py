@@ -92,7 +92,8 @@ def _prepared(disparity):
 def test_depth_smoothing_halves_the_noise_of_a_still_surface_and_keeps_its_steps():
     """D415 at GMRPD's geometry: 0.25 px of disparity noise, a new draw every frame.
     alpha 0.4 blending every frame leaves sqrt(0.4 / 1.6) = 0.5 of it; the default
-    tolerance (2 sigma) takes the few larger changes as they are, which leaves 0.8;
+    tolerance (1.5 sigma of the camera's error) takes the larger changes as they are
+    (a change from the filtered value spreads by 1.1 sigma), which leaves 0.9;
     an object 10 px nearer arrives at once, and a pixel that loses its depth has none."""
     truth = np.full((60, 80), 20.0)
 
@@ -102,10 +103,11 @@ def test_depth_smoothing_halves_the_noise_of_a_still_surface_and_keeps_its_steps
         return np.std(np.array(outs[10:]) - 20.0) / 0.25
 
     assert 0.45 < spread(DepthSmoother(D415, GMRPD_GEOMETRY, alpha=0.4, delta_sigmas=6.0)) < 0.55
-    assert 0.75 < spread(DepthSmoother(D415, GMRPD_GEOMETRY, alpha=0.4)) < 0.85
+    assert 0.75 < spread(DepthSmoother(D415, GMRPD_GEOMETRY, alpha=0.4, delta_sigmas=2.0)) < 0.85
+    assert 0.88 < spread(DepthSmoother(D415, GMRPD_GEOMETRY, alpha=0.4)) < 0.96
     assert 0.98 < spread(DepthSmoother(D415, GMRPD_GEOMETRY, alpha=1.0)) < 1.02
     rng = np.random.default_rng(1)
-    smooth = DepthSmoother(D415, GMRPD_GEOMETRY, alpha=0.4)
+    smooth = DepthSmoother(D415, GMRPD_GEOMETRY, alpha=0.4, delta_sigmas=6.0)  # (1.5 px: a 10 px step is still far beyond)
     for _ in range(10):
         smooth(_prepared(truth + rng.normal(0, 0.25, truth.shape)))
     step = truth + rng.normal(0, 0.25, truth.shape)

@@ -212,7 +212,7 @@ def _add_tracking_flag(p) -> None:
                         "ground into each frame's (default mode; alone: 0, no blending; default: off, every frame on its own)")
     p.add_argument("--depth-smoothing", type=float, nargs="?", const=0.4, default=None, metavar="ALPHA",
                    help="the frames are one stream (in order): each pixel's disparity is blended with the previous frames' "
-                        "where it changed by less than twice the camera's depth error, ALPHA (0-1] being the new frame's "
+                        "where it changed by less than 1.5 times the camera's depth error, ALPHA (0-1] being the new frame's "
                         "share (the RealSense SDK's temporal filter; alone: 0.4; default: off)")
 
 

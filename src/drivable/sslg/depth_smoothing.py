@@ -38,12 +38,15 @@ class DepthSmoother:
 
     ``alpha``: the new frame's share (1 = no smoothing; 0.4 the SDK's default);
     ``delta_sigmas``: the largest change, in the camera's error (one sigma) at that
-    depth, that is still taken for noise."""
+    depth, that is still taken for noise (1.5: on the synthetic drives of
+    ``benchmarks/sequence.py`` 2 and 3 lowered the flicker more but made the
+    rocking camera's pose shake more and, at 3, cost mIoU: the larger the
+    tolerance, the more of a real change, an object coming closer, lags)."""
 
     camera: CameraModel
     geometry: FrameGeometry
     alpha: float = 0.4
-    delta_sigmas: float = 2.0
+    delta_sigmas: float = 1.5
     _previous: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -74,9 +77,9 @@ class DepthSmoother:
         >>> smooth = DepthSmoother(D415, GMRPD_GEOMETRY, alpha=0.5)
         >>> rgb = np.zeros((1, 3, 3), np.uint8)
         >>> first = smooth(PreparedFrame(rgb, np.array([[20.0, 20.0, np.nan]], np.float32), np.array([[20, 20, -1]], np.int32)))
-        >>> later = smooth(PreparedFrame(rgb, np.array([[20.4, 25.0, 30.0]], np.float32), np.array([[20, 25, 30]], np.int32)))
+        >>> later = smooth(PreparedFrame(rgb, np.array([[20.3, 25.0, 30.0]], np.float32), np.array([[20, 25, 30]], np.int32)))
         >>> later.disparity.tolist(), later.disparity_int.tolist()  # noise (0.25 px is one sigma), a step, new depth
-        ([[20.200000762939453, 25.0, 30.0]], [[20, 25, 30]])
+        ([[20.149999618530273, 25.0, 30.0]], [[20, 25, 30]])
         """
         d = frame.disparity
         previous = self._previous
