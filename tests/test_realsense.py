@@ -133,3 +133,81 @@ def test_depth_units_other_than_millimetres_are_converted():
     bag = RealSenseBag(Path("x.bag"), "", "", None, 0, calibration=Calibration(i, i, depth_units_m=0.00025))
     raw = np.full((6, 8), 8000, np.uint16)  # 2 m
     assert (bag._depth_mm(raw) == 2000).all()
+
+
+class _FakeSDK:
+    """pyrealsense2's calls that the live path makes, with the SDK's contract: a
+    pipeline started with a frame queue delivers to the queue, and its
+    ``wait_for_frames`` / ``try_wait_for_frames`` raise (as librealsense does)."""
+
+    def __init__(self, frames):
+        import types
+
+        sdk = self
+        self.frames, self.stopped = list(frames), False
+        self.stream = types.SimpleNamespace(depth="depth", color="color")
+        self.format = types.SimpleNamespace(z16="z16", rgb8="rgb8")
+        self.camera_info = types.SimpleNamespace(name="name")
+        intr = types.SimpleNamespace(fx=300.0, fy=300.0, ppx=159.5, ppy=119.5, width=320, height=240)
+        sensor = types.SimpleNamespace(get_depth_scale=lambda: 0.0001)  # (a D405-like 0.1 mm unit)
+        device = types.SimpleNamespace(first_depth_sensor=lambda: sensor, supports=lambda info: True, get_info=lambda info: "Intel RealSense D435")
+        video = types.SimpleNamespace(as_video_stream_profile=lambda: types.SimpleNamespace(get_intrinsics=lambda: intr))
+        profile = types.SimpleNamespace(get_device=lambda: device, get_stream=lambda s: video)
+
+        class config:
+            def enable_stream(self, *a): pass
+            def enable_device(self, serial): pass
+
+        class frame_queue:
+            def __init__(self, capacity):
+                assert capacity == 1
+            def try_wait_for_frame(self, timeout_ms=5000):
+                return (True, sdk.frames.pop(0)) if sdk.frames else (False, None)
+
+        class pipeline:
+            def start(self, cfg, queue=None):
+                if queue is None:
+                    raise AssertionError("a live camera is started with a frame queue")
+                self.queue = queue
+                return profile
+            def try_wait_for_frames(self, timeout_ms=5000):
+                raise RuntimeError("wait_for_frames cannot be called if a callback was provided")
+            def stop(self):
+                sdk.stopped = True
+
+        class align:
+            def __init__(self, to): pass
+            def process(self, fs): return fs
+
+        self.config, self.frame_queue, self.pipeline, self.align = config, frame_queue, pipeline, align
+
+
+def _fake_frameset(number, depth_value):
+    import types
+
+    rgb = np.full((240, 320, 3), number, np.uint8)
+    raw = np.full((240, 320), depth_value, np.uint16)
+    colour = types.SimpleNamespace(get_frame_number=lambda: number, get_data=lambda: rgb, get_timestamp=lambda: 1000.0 + 33.3 * number)
+    depth = types.SimpleNamespace(get_data=lambda: raw, get_timestamp=lambda: 1000.0 + 33.3 * number)
+    fs = types.SimpleNamespace(get_color_frame=lambda: colour, get_depth_frame=lambda: depth)
+    return types.SimpleNamespace(as_frameset=lambda: fs)
+
+
+def test_a_live_camera_is_read_from_its_frame_queue(monkeypatch):
+    """The SDK's contract, without a camera: frames come from the queue of one the
+    pipeline was started with (its wait_for_frames would raise), depth in the
+    device's own unit becomes millimetres, gaps in the frame numbers are dropped
+    frames, and a camera that stops sending is an error that stops the pipeline."""
+    import sys
+
+    sdk = _FakeSDK([_fake_frameset(n, 20000) for n in (1, 2, 5)])
+    monkeypatch.setitem(sys.modules, "pyrealsense2", sdk)
+    live = open_live_camera("realsense@320x240@30")
+    assert (live.camera().width, live.camera().fx) == (320, 300.0)
+    got = []
+    with pytest.raises(DatasetError, match="sent no frames"):
+        for frame in live.frames():
+            got.append(frame)
+    assert [f.rgb[0, 0, 0] for f in got] == [1, 2, 5] and live.stats.dropped == 2
+    assert all((f.depth_mm == 2000).all() and f.depth_mm.dtype == np.uint16 for f in got)  # 20000 x 0.1 mm
+    assert got[1].stamp_ns - got[0].stamp_ns == pytest.approx(33.3e6) and sdk.stopped

@@ -331,6 +331,7 @@ class LiveRealSense:
     streams and alignment; frames as fast as they are taken, then the end)."""
     stats: LiveStats = field(default_factory=LiveStats)
     _pipe: object = None
+    _queue: object = None
     _camera: CameraModel | None = None
     _scale_mm: float = 1.0
 
@@ -345,8 +346,11 @@ class LiveRealSense:
             cfg.enable_stream(rs.stream.depth, self.width, self.height, rs.format.z16, self.fps)
             cfg.enable_stream(rs.stream.color, self.width, self.height, rs.format.rgb8, self.fps)
         pipe = rs.pipeline()
+        # a live camera's frames go to a queue of one (the SDK drops what is not taken in time); a pipeline
+        # started so serves no wait_for_frames: they are taken from the queue
+        self._queue = None if self.playback else rs.frame_queue(1)
         try:
-            profile = pipe.start(cfg) if self.playback else pipe.start(cfg, rs.frame_queue(1))
+            profile = pipe.start(cfg) if self._queue is None else pipe.start(cfg, self._queue)
         except RuntimeError as exc:
             raise DatasetError(f"no RealSense camera could be started ({exc}); is one attached, and is the resolution "
                                f"{self.width}x{self.height} at {self.fps} fps one it offers?") from None
@@ -367,7 +371,11 @@ class LiveRealSense:
         index, last = 0, 0
         try:
             while True:
-                ok, fs = self._pipe.try_wait_for_frames(2000 if self.playback else 5000)
+                if self._queue is None:
+                    ok, fs = self._pipe.try_wait_for_frames(2000)
+                else:
+                    ok, fs = self._queue.try_wait_for_frame(5000)
+                    fs = fs.as_frameset() if ok else fs
                 if not ok:
                     if self.playback:
                         return  # the end of the recording
