@@ -216,6 +216,11 @@ def _add_tracking_flag(p) -> None:
                         "share (the RealSense SDK's temporal filter; alone: 0.4; default: off)")
 
 
+def _camera_source(path, stream) -> str:
+    """Where a bag's camera came from: its camera_info topic, or a RealSense recording's stream info."""
+    return f"{path}:{stream.info_topic}" if stream.info_topic else f"{path} (the recording's stream info)"
+
+
 def _open_bag(args: argparse.Namespace):
     from .streams import open_bag
 
@@ -401,7 +406,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
         bag_camera = stream.camera()
         if bag_camera is None and args.camera is None and args.fx is None and args.focal is None:
             raise UsageError(f"{args.data_dir}: no camera_info topic next to {stream.rgb_topic}; give --info-topic, --camera FILE|PRESET or --fx")
-        base = (bag_camera, f"{args.data_dir}:{stream.info_topic}") if bag_camera is not None else None
+        base = (bag_camera, _camera_source(args.data_dir, stream)) if bag_camera is not None else None
         choice = _camera_choice(args, None, None, base=base)
     else:
         refs = list_frames(args.data_dir, args.split)
@@ -569,7 +574,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
         stream = _open_bag(args)
         bag_camera = stream.camera()
         if bag_camera is not None or _camera_flags_given(args):
-            base = (bag_camera, f"{args.data_dir}:{stream.info_topic}") if bag_camera is not None else None
+            base = (bag_camera, _camera_source(args.data_dir, stream)) if bag_camera is not None else None
             choice = _camera_choice(args, None, None, base=base)
             camera, geometry = choice.camera, choice.geometry
             print(f"camera: {camera.name} ({choice.source})")
