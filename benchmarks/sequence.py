@@ -32,7 +32,7 @@ from drivable.cameras import CAMERAS  # noqa: E402
 from drivable.dataset import list_frames, read_depth, read_label, read_rgb  # noqa: E402
 from drivable.geometry import default_geometry  # noqa: E402
 from drivable.metrics import ConfusionAccumulator, label_flicker  # noqa: E402
-from drivable.sslg import generate_label, params_for_mode  # noqa: E402
+from drivable.sslg import generate_label_in_stream, params_for_mode  # noqa: E402
 from drivable.sslg.tracking import PREVIOUS_FRAMES, stream_tracker  # noqa: E402
 from drivable.synth import SynthConfig, generate_dataset  # noqa: E402
 from drivable.synth.scene import ranges_for  # noqa: E402
@@ -70,10 +70,7 @@ def label_drive(frames: list[dict], camera_name: str, spec: str, acc: ConfusionA
     tracker = stream_tracker(camera, geometry, *smoothing(spec))
     labels, dh, dp, held = [], [], [], 0
     for f in frames:
-        r = generate_label(f["rgb"], f["depth"], params, camera, geometry, prior=tracker.prior() if tracker else None,
-                           smoother=tracker.smoother if tracker else None)
-        if tracker is not None:
-            tracker.after(r)
+        r = generate_label_in_stream(f["rgb"], f["depth"], params, camera, geometry, tracker)
         acc.add(r.label, f["label"])
         labels.append(r.label)
         held += r.ground_method == PREVIOUS_FRAMES

@@ -25,7 +25,7 @@ from .outputs import open_output_dir
 from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeometry
 from .parallel import run_in_workers
 from .baselines import BASELINE_PARAMS, BASELINES
-from .sslg import SSLGParams, generate_label, params_for_mode
+from .sslg import SSLGParams, generate_label_in_stream, params_for_mode
 from .sslg.tracking import GroundTracker, stream_tracker
 
 __all__ = ["LabelJob", "FrameOutcome", "label_frame", "label_arrays", "label_frames", "label_dataset", "label_stream", "record_path",
@@ -106,20 +106,16 @@ def label_arrays(name: str, rgb, depth, job: LabelJob, source: dict, t0: float |
                  tracker: GroundTracker | None = None) -> FrameOutcome:
     """Label one frame given as arrays (depth in the camera's units) and write its
     outputs, the JSON record (with ``source``: where the frame came from) last;
-    ``tracker``: the ground of the stream's frames before."""
+    ``tracker``: the stream's state (its ground and depth filters), updated here."""
     t0 = time.perf_counter() if t0 is None else t0
     depth = job.camera.depth_to_mm(depth)
     try:
         if job.method == "sslg":
-            result = generate_label(rgb, depth, job.resolved_params, job.camera, job.geometry,
-                                    prior=tracker.prior() if tracker is not None else None,
-                                    smoother=tracker.smoother if tracker is not None else None)
+            result = generate_label_in_stream(rgb, depth, job.resolved_params, job.camera, job.geometry, tracker)
         else:
             result = BASELINES[job.method](rgb, depth, job.camera, job.geometry)
     except FrameError as exc:
         raise DatasetError(f"{source.get('rgb', name)}: {exc}") from None
-    if tracker is not None:
-        tracker.after(result)
     out = Path(job.out_dir)
     write_png(out / "label" / name, result.label)
     if job.full_size:

@@ -50,18 +50,14 @@ def sslg_engine(camera: CameraModel, geometry: FrameGeometry, mode: str = "defau
     ``ground_tracking``, ``depth_smoothing``: the frames are one stream, the ground
     tracked over them with this weight and their depth smoothed with this alpha
     (:func:`~drivable.sslg.tracking.stream_tracker`)."""
-    from .sslg import generate_label, params_for_mode
+    from .sslg import generate_label_in_stream, params_for_mode
     from .sslg.tracking import stream_tracker
 
     params = params_for_mode(mode)
     tracker = stream_tracker(camera, geometry, ground_tracking, depth_smoothing)
 
     def engine(rgb: np.ndarray, depth_mm: np.ndarray) -> tuple[np.ndarray, dict]:
-        prior = tracker.prior() if tracker is not None else None
-        result = generate_label(rgb, camera.depth_to_mm(depth_mm), params, camera, geometry, prior=prior,
-                                smoother=tracker.smoother if tracker is not None else None)
-        if tracker is not None:
-            tracker.after(result)
+        result = generate_label_in_stream(rgb, camera.depth_to_mm(depth_mm), params, camera, geometry, tracker)
         return result.label, result.summary()
 
     return engine

@@ -19,13 +19,15 @@ module             stage
 ``fusion``         VII: Eq. 7 and Algorithm 2
 ``anomalies``      a record per anomaly: size, distance, height, class
 ``pipeline``       wires the stages: :func:`generate_label`
+``tracking``       over time: a stream's ground, held and blended
+``depth_smoothing``  over time: a stream's disparity, filtered
 ``matlab_compat``  MATLAB-faithful primitives for ``reference`` mode
 =================  ==========================================================
 """
 
 from ..geometry import FrameError
 from .params import MODES, SSLGParams, params_for_mode
-from .pipeline import SSLGResult, generate_label, generate_label_prepared
+from .pipeline import SSLGResult, generate_label, generate_label_in_stream, generate_label_prepared
 from .prepare import PreparedFrame, prepare_frame
 
 __all__ = [
@@ -35,6 +37,7 @@ __all__ = [
     "params_for_mode",
     "SSLGResult",
     "generate_label",
+    "generate_label_in_stream",
     "generate_label_prepared",
     "PreparedFrame",
     "prepare_frame",

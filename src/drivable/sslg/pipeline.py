@@ -30,10 +30,10 @@ from .lines import LineReading, VDisparityLine, dominant_line_reference, read_li
 from .params import DEFAULT, SSLGParams
 from .prepare import PreparedFrame, prepare_frame
 from .rgb_anomaly import rgb_anomaly_final, rgb_anomaly_map
-from .tracking import Prior, with_prior
+from .tracking import GroundTracker, Prior, with_prior
 from .vdisparity import filter_vdisparity, vdisparity_map
 
-__all__ = ["SSLGResult", "generate_label", "generate_label_prepared"]
+__all__ = ["SSLGResult", "generate_label", "generate_label_in_stream", "generate_label_prepared"]
 
 NO_GROUND = "no_ground_line"
 
@@ -360,6 +360,24 @@ def generate_label(
     result = generate_label_prepared(frame, params, camera, geometry, prior)
     prepare_ms = (time.perf_counter() - t0) * 1000.0 - sum(result.timings_ms.values())
     result.timings_ms = {"prepare": prepare_ms, **result.timings_ms}
+    return result
+
+
+def generate_label_in_stream(
+    rgb: np.ndarray,
+    depth_mm: np.ndarray,
+    params: SSLGParams,
+    camera: CameraModel,
+    geometry: FrameGeometry,
+    tracker: GroundTracker | None,
+) -> SSLGResult:
+    """:func:`generate_label` on the next frame of a stream: with the ``tracker``'s
+    prior and depth smoother (:func:`~drivable.sslg.tracking.stream_tracker`), which
+    it then updates with the result; every frame on its own where ``tracker`` is None."""
+    if tracker is None:
+        return generate_label(rgb, depth_mm, params, camera, geometry)
+    result = generate_label(rgb, depth_mm, params, camera, geometry, prior=tracker.prior(), smoother=tracker.smoother)
+    tracker.after(result)
     return result
 
 
