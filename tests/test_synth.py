@@ -111,7 +111,7 @@ def test_demo_exits_non_zero_when_a_frame_fails(tmp_path, monkeypatch, capsys):
     from drivable.cli import main
     from drivable.geometry import FrameError
 
-    real = drivable.labelling.generate_label
+    real = drivable.labelling.generate_label_in_stream
 
     def flaky(rgb, depth, *args, **kwargs):
         if flaky.calls == 1:  # the second frame
@@ -121,7 +121,7 @@ def test_demo_exits_non_zero_when_a_frame_fails(tmp_path, monkeypatch, capsys):
         return real(rgb, depth, *args, **kwargs)
 
     flaky.calls = 0
-    monkeypatch.setattr(drivable.labelling, "generate_label", flaky)
+    monkeypatch.setattr(drivable.labelling, "generate_label_in_stream", flaky)
     code = main(["demo", "--out", str(tmp_path / "demo"), "--n", "3", "--workers", "1", "--no-real", "--quiet", "--train-epochs", "0"])
     assert code == 1
     assert "injected failure" in capsys.readouterr().err
