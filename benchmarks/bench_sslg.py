@@ -8,7 +8,9 @@ drivable's readers, which use the fastest), the generator's time per stage per
 mode, end-to-end time per frame of ``label_frames`` (decode, label, encode,
 write) with 1 and N workers with process start taken out, and the ratios the
 throughput targets are stated in (generator / decode, one worker / decode, the
-speed-up of N workers).
+speed-up of N workers).  Where numba is installed, the generator's total is
+measured again with the numpy twins of its compiled kernels
+(:mod:`drivable.sslg.kernels`), in the same run.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from drivable import generate_label, params_for_mode  # noqa: E402
 from drivable.dataset import example_data_dir  # noqa: E402
 from drivable.dataset import list_frames, read_depth, read_rgb  # noqa: E402
 from drivable.labelling import LabelJob, label_frames  # noqa: E402
+from drivable.sslg import kernels  # noqa: E402
 
 
 def cpu_name() -> str:
@@ -97,6 +100,20 @@ def stage_times(frames, modes, repeats: int) -> tuple[dict, dict]:
     return stage_rows, totals
 
 
+def numpy_kernel_totals(frames, modes, repeats: int) -> dict[str, float]:
+    """The generator's median ms per frame per mode with the numpy twins of the
+    compiled kernels (``DRIVABLE_NUMBA=0``), measured in this process."""
+    saved = dict(os.environ)
+    os.environ["DRIVABLE_NUMBA"] = "0"
+    kernels.numba_enabled.cache_clear()
+    try:
+        return {m: t[0] for m, t in stage_times(frames, modes, repeats)[1].items()}
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+        kernels.numba_enabled.cache_clear()
+
+
 def end_to_end_ms(refs, mode: str, workers: int, small: int = 8, large: int = 48) -> float:
     """ms per frame of ``label_frames`` (decode, label, write), process start taken
     out: the difference between a run of ``large`` and one of ``small`` frames."""
@@ -123,6 +140,8 @@ def main() -> None:
     refs = list_frames(args.data)
     frames = [(read_rgb(r.rgb), read_depth(r.depth)) for r in refs]
     print(f"{len(frames)} frames from {args.data}; {cpu_name()}, {os.cpu_count()} cores; single-threaded stages")
+    compiled = kernels.numba_enabled()
+    print("kernels: " + ("compiled with numba " + __import__("numba").__version__ if compiled else "numpy (numba not installed or DRIVABLE_NUMBA=0)"))
     print()
     decode = decode_times(refs, args.repeats)
     print("PNG decode, colour + depth (ms/frame):")
@@ -139,6 +158,10 @@ def main() -> None:
     print(f"{'total, 90th pct':<22}" + "".join(f"{totals[m][1]:>{w}.2f}" for m in args.modes))
     print(f"{'frames/s, one core':<22}" + "".join(f"{1000 / totals[m][0]:>{w}.1f}" for m in args.modes))
     print(f"{'generator / decode':<22}" + "".join(f"{totals[m][0] / decode_ms:>{w}.2f}" for m in args.modes))
+    if compiled:
+        slow = numpy_kernel_totals(frames, args.modes, args.repeats)
+        print(f"{'total, numpy kernels':<22}" + "".join(f"{slow[m]:>{w}.2f}" for m in args.modes))
+        print(f"{'numba speed-up':<22}" + "".join(f"{slow[m] / totals[m][0]:>{w}.2f}" for m in args.modes))
     print()
     print("end to end, decode + label + write, process start taken out (ms/frame):")
     print(f"{'workers':<22}" + "".join(f"{m:>{w}}" for m in args.modes))

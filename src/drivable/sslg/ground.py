@@ -22,6 +22,7 @@ import numpy as np
 
 from ..geometry import CameraModel, FrameGeometry
 from ..masks import check_map
+from .kernels import robust_plane_fit
 from .lines import VDisparityLine
 
 __all__ = [
@@ -35,10 +36,6 @@ __all__ = [
     "ground_profile",
 ]
 
-MAD_TO_SIGMA = 1.4826
-"""Median absolute deviation to standard deviation for Gaussian residuals."""
-INLIER_SIGMAS = 3.0
-"""Residuals within this many robust standard deviations are inliers of the next fit."""
 FIT_STRIDE = 6
 """The plane fits read every sixth pixel per axis (some 8500 of a 640x480 frame)."""
 MIN_PLANE_POINTS = 50
@@ -62,11 +59,12 @@ class GroundPlane:
         s = line.slope
         return cls(0.0, float(s), float(line.d1 - s * line.v1))
 
-    def disparity(self, shape: tuple[int, int]) -> np.ndarray:
-        """The ground's disparity at every pixel of an image of ``shape``."""
+    def disparity(self, shape: tuple[int, int], step: int = 1) -> np.ndarray:
+        """The ground's disparity at every pixel of an image of ``shape`` (every
+        ``step``-th pixel per axis: ``disparity(shape)[::step, ::step]``)."""
         h, w = shape
-        along = np.float32(self.a) * np.arange(w, dtype=np.float32) + np.float32(self.c)
-        down = np.float32(self.b) * np.arange(h, dtype=np.float32)
+        along = np.float32(self.a) * np.arange(0, w, step, dtype=np.float32) + np.float32(self.c)
+        down = np.float32(self.b) * np.arange(0, h, step, dtype=np.float32)
         return along[None, :] + down[:, None]  # (one pass over the image)
 
     def normal_and_height(self, camera: CameraModel, geometry: FrameGeometry) -> tuple[np.ndarray, float]:
@@ -119,25 +117,11 @@ def fit_ground_plane(
     v, u = np.nonzero(sub)
     if v.size < MIN_PLANE_POINTS:
         return None
-    d = sub_d[sub].astype(np.float64)
-    A = np.stack([u * float(stride), v * float(stride), np.ones(u.size)], axis=1)
-    keep = np.ones(d.size, bool)
-    coef = np.zeros(3)
-    sigma = float("nan")
-    for _ in range(max(iterations, 1)):
-        if keep.sum() < 3:
-            break
-        w = keep.astype(np.float64)
-        Aw = A.T * w  # weighted normal equations: a 3x3 solve, no copies of the points
-        try:
-            coef = np.linalg.solve(Aw @ A, Aw @ d)
-        except np.linalg.LinAlgError:
-            return None
-        res = np.abs(d - A @ coef)
-        sigma = MAD_TO_SIGMA * median(res[keep])
-        keep = res < max(INLIER_SIGMAS * sigma, min_inlier_px)
-    return GroundPlane(float(coef[0]), float(coef[1]), float(coef[2]), sigma, int(keep.sum()) * stride * stride)
-
+    fit = robust_plane_fit(u * float(stride), v * float(stride), sub_d[sub], iterations=iterations, min_inlier=min_inlier_px)
+    if fit is None:
+        return None
+    (a, b, c), sigma, inliers = fit
+    return GroundPlane(float(a), float(b), float(c), sigma, inliers * stride * stride)
 
 def median(values: np.ndarray) -> float:
     """``np.median`` of a 1-D array without its overhead (one partition; the

@@ -22,6 +22,7 @@ from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, 
 from .depth_smoothing import DepthSmoother
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line, drivable_from_plane
 from .fusion import final_label, fuse_anomaly_maps
+from .kernels import ground_and_height
 from .ground import (
     FIT_STRIDE, PROFILE_MIN_PIXELS, GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
     trusted_min_disparity,
@@ -221,10 +222,9 @@ def _drivable_by_plane(
         result.fail("the fitted ground plane is degenerate; labelled all unknown")
         return
     d_min = max(d_min, _height_noise_disparity(params, camera_real, camera, cam_h))
-    ground_disp = plane.disparity(frame.disparity.shape)
-    if params.ground_profile:
-        ground_disp = _follow_ground_profile(frame.disparity, ground_disp, camera.fb, d_min, cam_h)
-    height = result.height_mm = height_above_ground(frame.disparity, ground_disp, cam_h)
+    lift = _ground_profile_lift(frame.disparity, plane, camera.fb, d_min, cam_h) if params.ground_profile else None
+    ground_disp, height = ground_and_height(frame.disparity, (plane.a, plane.b, plane.c), cam_h, lift, PROFILE_LUT_STEP)
+    result.height_mm = height
     metric = {"min_ground_disparity": d_min, "anomaly_height_mm": params.anomaly_height_mm}
     result.drivable = drivable_from_plane(height, ground_disp, median_size=params.drivable_median, **metric)
     region = plane_anomaly_region(result.drivable, frame.disparity, ground_disp, height, min_contact=params.hole_contact, **metric)
@@ -239,7 +239,7 @@ def _drivable_by_plane(
     )
 
 
-PROFILE_GRID = (3, 3)
+PROFILE_STEP = 3
 """The ground profile is taken on every 3rd row and column (some 34 000 pixels of a
 640x480 frame: a depth bin's median needs tens of them, not thousands; a far bin a
 few rows deep is still seen)."""
@@ -248,33 +248,31 @@ PROFILE_LUT_STEP = 0.02
 6 m range limit, less nearer)."""
 
 
-def _follow_ground_profile(disparity: np.ndarray, ground_disp: np.ndarray, fb: float, d_min: float,
-                           camera_height_mm: float) -> np.ndarray:
-    """The ground's disparity under each pixel where the ground bends along the
-    view: the plane's ``d_g`` raised by ``d P(Z) / h``, with ``P(Z)`` the
+def _ground_profile_lift(disparity: np.ndarray, plane: GroundPlane, fb: float, d_min: float,
+                         camera_height_mm: float) -> np.ndarray | None:
+    """Where the ground bends along the view: the table of ``d P(Z) / h`` by the
+    pixel's disparity ``d`` (in ``PROFILE_LUT_STEP`` steps; entry 0 for no depth)
+    that raises the plane's ``d_g`` to the bent ground's, with ``P(Z)`` the
     slope-limited profile of :func:`~drivable.sslg.ground.ground_profile` (taken
-    on the ``PROFILE_GRID``), so that the heights above it
-    (:func:`~drivable.sslg.ground.height_above_ground`) are the plane's minus
-    ``P(Z)`` and the trusted range and the holes are judged on the bent ground
-    too.  The correction is a function of the pixel's disparity alone, looked up
-    in a table (no division per pixel)."""
-    rows, cols = PROFILE_GRID
-    sub = disparity[::rows, ::cols]
-    sub_height = height_above_ground(sub, ground_disp[::rows, ::cols], camera_height_mm)
+    on every ``PROFILE_STEP``-th pixel per axis); None where the ground does not bend.  The heights
+    above the bent ground (:func:`~drivable.sslg.kernels.ground_and_height`) are
+    the plane's minus ``P(Z)``, and the trusted range and the holes are judged on
+    it too.  A function of the pixel's disparity alone, looked up (no division
+    per pixel)."""
+    step = PROFILE_STEP
+    sub = disparity[::step, ::step]
+    sub_height = height_above_ground(sub, plane.disparity(disparity.shape, step), camera_height_mm)
     with np.errstate(divide="ignore", invalid="ignore"):
         sub_depth = np.float32(fb) / sub
         max_depth = fb / d_min if d_min > 0 else float(np.nanmax(np.where(np.isfinite(sub_depth), sub_depth, np.nan), initial=0.0))
         top = float(np.nanmax(sub, initial=0.0))
-    centres, profile = ground_profile(sub_height, sub_depth, max_depth_mm=max_depth, min_pixels=PROFILE_MIN_PIXELS // (rows * cols))
+    centres, profile = ground_profile(sub_height, sub_depth, max_depth_mm=max_depth, min_pixels=PROFILE_MIN_PIXELS // step**2)
     if not np.any(profile != 0) or not top > 0:
-        return ground_disp
+        return None
     lut_d = np.arange(1, int(top / PROFILE_LUT_STEP) + 2) * PROFILE_LUT_STEP
-    lift = np.zeros(lut_d.size + 1, np.float32)  # d P(fb / d) / h; index 0: no depth, no correction
+    lift = np.zeros(lut_d.size + 1, np.float32)  # index 0: no depth, no correction
     lift[1:] = lut_d * np.interp(fb / lut_d, centres, profile) / camera_height_mm
-    with np.errstate(invalid="ignore"):
-        index = cv2.multiply(disparity, 1.0 / PROFILE_LUT_STEP).astype(np.intp)  # (NaN -> a negative index -> 0)
-    np.clip(index, 0, lift.size - 1, out=index)
-    return ground_disp + np.take(lift, index)
+    return lift
 
 
 def _rgb_anomaly(result: SSLGResult, params: SSLGParams) -> None:

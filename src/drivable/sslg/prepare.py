@@ -12,6 +12,7 @@ import numpy as np
 
 from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeometry, check_rgbd, disparity_camera
 from . import matlab_compat as mc
+from .kernels import lookup_depth
 from .params import DEFAULT, SSLGParams
 
 __all__ = ["PreparedFrame", "prepare_frame"]
@@ -54,12 +55,10 @@ def _prepare_fast(rgb: np.ndarray, depth: np.ndarray, camera: CameraModel, geome
     rgb_p = cv2.resize(geometry.crop(rgb), size, interpolation=cv2.INTER_LINEAR)
     depth_p = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
     if depth_p.dtype == np.uint16:  # (two table lookups per pixel)
-        disparity_table, rounded_table = _lookup_tables(camera)
-        index = depth_p.astype(np.intp)  # (once: np.take converts any other index type on every call)
-        d_int = np.take(rounded_table, index)
-        if d_int.max() < 0:
+        disparity, d_int, top = lookup_depth(depth_p, *_lookup_tables(camera))
+        if top < 0:
             raise FrameError("all depth is invalid (0 or beyond the camera's range)")
-        return PreparedFrame(rgb_p, np.take(disparity_table, index), d_int)
+        return PreparedFrame(rgb_p, disparity, d_int)
     disparity = camera.disparity_from_depth(depth_p)
     invalid = disparity == 0
     if invalid.all():

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from ..masks import check_map
+from .kernels import row_histograms
 
 __all__ = ["vdisparity_map", "steerable_responses", "filter_vdisparity"]
 
@@ -48,19 +49,10 @@ def vdisparity_map(disparity: np.ndarray, n_bins: int | None = None, column_step
     else:
         d = np.where(np.isfinite(disparity), disparity, -1).astype(np.int32)
     top = int(d.max())  # (of every column: the map is as wide whatever the step)
-    d = d[:, ::column_step]
-    h = d.shape[0]
     if n_bins is None:
         n_bins = max(top + 1, 1)
-    if top >= n_bins:
-        d = np.where(d < n_bins, d, -1)
-    # one bin more per row for what is not counted (negative: -1 + 1 = 0), then dropped
-    rows = np.arange(h, dtype=np.intp)[:, None] * (n_bins + 1)
-    flat = d + (rows + 1)  # (np.intp: bincount takes it without a conversion)
-    np.maximum(flat, rows, out=flat)
-    counts = np.bincount(flat.ravel(), minlength=h * (n_bins + 1))
-    out = counts.reshape(h, n_bins + 1)[:, 1:].astype(np.float32)
-    return out * np.float32(column_step) if column_step > 1 else out
+    counts = row_histograms(d, n_bins, column_step)
+    return counts * np.float32(column_step) if column_step > 1 else counts
 
 
 def _g2_kernels(sigma: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:

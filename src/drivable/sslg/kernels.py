@@ -1,0 +1,294 @@
+"""Fused per-pixel kernels of the label generator's hot path, compiled with numba
+where it is installed (``pip install 'drivable[fast]'``), in numpy otherwise.
+
+Each kernel is a pair: a loop over the pixels, written for numba, that does in
+one pass what its numpy twin does in several passes over the image, and the
+numpy twin itself.  The two give the same numbers (the tests hold every pair to
+it): float32 operations in the same order, the same truncations.  numba is
+imported on the first call, not with the package; ``DRIVABLE_NUMBA=0`` in the
+environment keeps the numpy twins (for comparison, or where numba misbehaves).
+Compiled kernels are cached on disk (numba's ``cache=True``), release the GIL
+(``nogil``) so that decoding threads run beside them, and use no threads of
+their own.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable
+
+import cv2
+import numpy as np
+
+__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit"]
+
+
+@functools.cache
+def numba_enabled() -> bool:
+    """Whether the compiled kernels are used: numba imports and ``DRIVABLE_NUMBA`` is not ``0``."""
+    if os.environ.get("DRIVABLE_NUMBA", "1").strip() == "0":
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@functools.cache
+def _compiled(loop: Callable) -> Callable:
+    import numba
+
+    # error_model="numpy": a division by zero gives inf or NaN as in numpy, never an exception
+    try:
+        return numba.njit(loop, cache=True, nogil=True, error_model="numpy")
+    except RuntimeError:  # (no writable cache folder: compiled in every process instead)
+        return numba.njit(loop, nogil=True, error_model="numpy")
+
+
+def _run(loop: Callable, twin: Callable, *args):
+    return _compiled(loop)(*args) if numba_enabled() else twin(*args)
+
+
+# --- the ground's disparity under every pixel and the height above it -------------------------
+
+
+def _ground_and_height_loop(disparity, along, down, lift, lift_scale, camera_height_mm):
+    h, w = disparity.shape
+    ground = np.empty((h, w), np.float32)
+    height = np.empty((h, w), np.float32)
+    last = lift.size - 1
+    one = np.float32(1.0)
+    for i in range(h):
+        for j in range(w):
+            d = disparity[i, j]
+            t = d * lift_scale
+            k = 0  # (NaN and negative disparities: no correction)
+            if t >= last:
+                k = last
+            elif t >= 0:
+                k = int(t)
+            g = (along[j] + down[i]) + lift[k]
+            ground[i, j] = g
+            height[i, j] = camera_height_mm * (one - g / d) if d > 0 else np.float32(np.nan)
+    return ground, height
+
+
+def _ground_and_height_numpy(disparity, along, down, lift, lift_scale, camera_height_mm):
+    ground = along[None, :] + down[:, None]
+    scaled = cv2.multiply(disparity, float(lift_scale))
+    np.clip(scaled, 0, lift.size - 1, out=scaled)  # (infinite: the last entry)
+    with np.errstate(invalid="ignore"):
+        index = scaled.astype(np.intp)
+    np.maximum(index, 0, out=index)  # (NaN: whatever the cast makes of it, then 0)
+    ground += np.take(lift, index)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        height = camera_height_mm * (np.float32(1.0) - ground / disparity)
+    height[~(disparity > 0)] = np.nan
+    return ground, height
+
+
+def ground_and_height(
+    disparity: np.ndarray,
+    plane: tuple[float, float, float],
+    camera_height_mm: float,
+    lift: np.ndarray | None = None,
+    lift_step: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ground's disparity under every pixel and every pixel's height above it (mm).
+
+    The ground is the disparity plane ``a u + b v + c`` (``plane = (a, b, c)``),
+    raised where it bends by ``lift[int(d / lift_step)]`` (a table indexed by the
+    pixel's own disparity ``d``; index 0 where ``d`` is NaN, the last entry beyond
+    the table).  The height is :func:`~drivable.sslg.ground.height_above_ground`'s
+    ``h (1 - d_ground / d)``, NaN where ``d`` is not positive.
+
+    >>> g, h = ground_and_height(np.array([[20.0, 10.0, np.nan]], np.float32), (0.0, 0.0, 10.0), 400.0)
+    >>> g.tolist(), h.tolist()
+    ([[10.0, 10.0, 10.0]], [[200.0, 0.0, nan]])
+    """
+    disparity = np.ascontiguousarray(disparity, dtype=np.float32)
+    rows, cols = disparity.shape
+    a, b, c = (np.float32(x) for x in plane)
+    along = a * np.arange(cols, dtype=np.float32) + c
+    down = b * np.arange(rows, dtype=np.float32)
+    lift = np.zeros(1, np.float32) if lift is None else np.ascontiguousarray(lift, dtype=np.float32)
+    return _run(_ground_and_height_loop, _ground_and_height_numpy, disparity, along, down, lift,
+                np.float32(1.0 / lift_step), np.float32(camera_height_mm))
+
+
+# --- depth to disparity by table ----------------------------------------------------------------
+
+
+def _lookup_depth_loop(depth, disparity_table, rounded_table):
+    h, w = depth.shape
+    disparity = np.empty((h, w), np.float32)
+    rounded = np.empty((h, w), np.int32)
+    top = -1
+    for i in range(h):
+        for j in range(w):
+            z = depth[i, j]
+            disparity[i, j] = disparity_table[z]
+            r = rounded_table[z]
+            rounded[i, j] = r
+            top = max(top, r)
+    return disparity, rounded, top
+
+
+def _lookup_depth_numpy(depth, disparity_table, rounded_table):
+    index = depth.astype(np.intp)  # (once: np.take converts any other index type on every call)
+    rounded = np.take(rounded_table, index)
+    return np.take(disparity_table, index), rounded, int(rounded.max())
+
+
+def lookup_depth(depth: np.ndarray, disparity_table: np.ndarray, rounded_table: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """The disparity and rounded disparity of every pixel of a uint16 depth image,
+    read from tables of all 65536 depths, and the largest rounded disparity.
+
+    >>> disparity = np.full(65536, np.nan, np.float32); disparity[2] = 2.5
+    >>> rounded = np.full(65536, -1, np.int32); rounded[2] = 3
+    >>> lookup_depth(np.array([[0, 2]], np.uint16), disparity, rounded)
+    (array([[nan, 2.5]], dtype=float32), array([[-1,  3]], dtype=int32), 3)
+    """
+    if depth.dtype != np.uint16 or disparity_table.shape != (65536,) or rounded_table.shape != (65536,):
+        raise ValueError("lookup_depth takes uint16 depth and tables of all 65536 depths")
+    depth = np.ascontiguousarray(depth)
+    disparity, rounded, top = _run(_lookup_depth_loop, _lookup_depth_numpy, depth, disparity_table, rounded_table)
+    return disparity, rounded, int(top)
+
+
+# --- the histogram of every row (the v-disparity map) -------------------------------------------
+
+
+def _row_histograms_loop(values, n_bins, column_step):
+    h, w = values.shape
+    counts = np.zeros((h, n_bins), np.float32)
+    for i in range(h):
+        for j in range(0, w, column_step):
+            v = values[i, j]
+            if 0 <= v < n_bins:
+                counts[i, v] += 1
+    return counts
+
+
+def _row_histograms_numpy(values, n_bins, column_step):
+    d = values[:, ::column_step]
+    if d.size and d.max() >= n_bins:
+        d = np.where(d < n_bins, d, -1)
+    # one bin more per row for what is not counted (negative: -1 + 1 = 0), then dropped
+    rows = np.arange(d.shape[0], dtype=np.intp)[:, None] * (n_bins + 1)
+    flat = d + (rows + 1)  # (np.intp: bincount takes it without a conversion)
+    np.maximum(flat, rows, out=flat)
+    counts = np.bincount(flat.ravel(), minlength=d.shape[0] * (n_bins + 1))
+    return counts.reshape(d.shape[0], n_bins + 1)[:, 1:].astype(np.float32)
+
+
+def row_histograms(values: np.ndarray, n_bins: int, column_step: int = 1) -> np.ndarray:
+    """``counts[v, k]``: how many of row ``v``'s every ``column_step``-th int32
+    values equal ``k`` (values outside ``[0, n_bins)`` are not counted); float32.
+
+    >>> row_histograms(np.array([[1, 1, 2], [0, -1, 5]], np.int32), 3).tolist()
+    [[0.0, 2.0, 1.0], [1.0, 0.0, 0.0]]
+    """
+    values = np.ascontiguousarray(values, dtype=np.int32)
+    return _run(_row_histograms_loop, _row_histograms_numpy, values, int(n_bins), int(column_step))
+
+
+# --- the robust least-squares plane through (u, v, d) points -------------------------------------
+
+MAD_TO_SIGMA = 1.4826
+"""Median absolute deviation to standard deviation for Gaussian residuals."""
+INLIER_SIGMAS = 3.0
+"""Residuals within this many robust standard deviations are inliers of the next fit."""
+
+
+def _robust_plane_fit_loop(u, v, d, iterations, min_inlier, mad_to_sigma, inlier_sigmas):
+    n = d.size
+    keep = np.ones(n, np.bool_)
+    res = np.empty(n, np.float64)
+    kept = np.empty(n, np.float64)
+    coef = np.zeros(3)
+    sigma = np.nan
+    for _ in range(max(iterations, 1)):
+        suu = suv = su = svv = sv = sud = svd = sd = 0.0  # the weighted normal equations' sums
+        count = 0
+        for i in range(n):
+            if keep[i]:
+                a, b, z = u[i], v[i], d[i]
+                suu += a * a
+                suv += a * b
+                su += a
+                svv += b * b
+                sv += b
+                sud += a * z
+                svd += b * z
+                sd += z
+                count += 1
+        if count < 3:
+            break
+        m = np.array([[suu, suv, su], [suv, svv, sv], [su, sv, float(count)]])
+        if np.linalg.det(m) == 0.0:
+            return coef, sigma, -1
+        coef = np.linalg.solve(m, np.array([sud, svd, sd]))
+        k = 0
+        for i in range(n):
+            res[i] = abs(d[i] - (u[i] * coef[0] + v[i] * coef[1] + coef[2]))
+            if keep[i]:
+                kept[k] = res[i]
+                k += 1
+        sigma = mad_to_sigma * np.median(kept[:k])
+        limit = max(inlier_sigmas * sigma, min_inlier)
+        for i in range(n):
+            keep[i] = res[i] < limit
+    return coef, sigma, keep.sum()
+
+
+def _robust_plane_fit_numpy(u, v, d, iterations, min_inlier, mad_to_sigma, inlier_sigmas):
+    A = np.stack([u, v, np.ones(u.size)], axis=1)
+    keep = np.ones(d.size, bool)
+    coef = np.zeros(3)
+    sigma = float("nan")
+    for _ in range(max(iterations, 1)):
+        if keep.sum() < 3:
+            break
+        Aw = A.T * keep  # weighted normal equations: a 3x3 solve, no copies of the points
+        try:
+            coef = np.linalg.solve(Aw @ A, Aw @ d)
+        except np.linalg.LinAlgError:
+            return coef, sigma, -1
+        res = np.abs(d - A @ coef)
+        sigma = mad_to_sigma * _median(res[keep])
+        keep = res < max(inlier_sigmas * sigma, min_inlier)
+    return coef, sigma, int(keep.sum())
+
+
+def _median(values: np.ndarray) -> float:
+    n = values.size
+    k = n // 2
+    if n % 2:
+        return float(np.partition(values, k)[k])
+    part = np.partition(values, (k - 1, k))
+    return 0.5 * (float(part[k - 1]) + float(part[k]))
+
+
+def robust_plane_fit(
+    u: np.ndarray, v: np.ndarray, d: np.ndarray, *, iterations: int = 4, min_inlier: float = 0.3
+) -> tuple[np.ndarray, float, int] | None:
+    """Iteratively reweighted least squares of ``d = a u + b v + c`` (float64):
+    the first fit through every point, each next one through the points within
+    ``max(INLIER_SIGMAS * sigma, min_inlier)`` of the last plane, ``sigma`` the
+    MAD spread of the last inliers' residuals.  Returns ``(a, b, c)``, ``sigma``
+    and the number of inliers of the last plane; None for a singular system.
+    The compiled and the numpy fits sum in different orders: the same plane to
+    about 1e-12 of its coefficients.
+
+    >>> v, u = np.mgrid[0:20, 0:30].reshape(2, -1).astype(np.float64)
+    >>> coef, sigma, n = robust_plane_fit(u, v, 0.5 * u - 0.25 * v + 3.0)
+    >>> np.round(coef, 6).tolist(), n
+    ([0.5, -0.25, 3.0], 600)
+    """
+    u, v, d = (np.ascontiguousarray(x, dtype=np.float64) for x in (u, v, d))
+    coef, sigma, inliers = _run(_robust_plane_fit_loop, _robust_plane_fit_numpy, u, v, d, int(iterations),
+                                float(min_inlier), MAD_TO_SIGMA, INLIER_SIGMAS)
+    return None if inliers < 0 else (np.asarray(coef, np.float64), float(sigma), int(inliers))

@@ -1,0 +1,129 @@
+"""The compiled kernels (numba) against their numpy twins, and the label generator
+with and without them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drivable import generate_label, params_for_mode
+from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera
+from drivable.sslg import kernels
+from drivable.sslg.prepare import _lookup_tables, prepare_frame
+
+numba = pytest.importorskip("numba", reason="the compiled kernels need numba (pip install 'drivable[fast]')")
+
+
+@pytest.fixture
+def use_numba(monkeypatch):
+    """Call ``use_numba(True/False)`` to switch the kernels for the rest of the test."""
+
+    def switch(on: bool) -> None:
+        monkeypatch.setenv("DRIVABLE_NUMBA", "1" if on else "0")
+        kernels.numba_enabled.cache_clear()
+
+    yield switch
+    kernels.numba_enabled.cache_clear()
+
+
+def both(loop, twin, *args):
+    return kernels._compiled(loop)(*args), twin(*args)
+
+
+def disparity_with_gaps(seed: int = 0, shape=(60, 80)) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    d = (rng.random(shape, np.float32) * 90).astype(np.float32)
+    d[rng.random(shape) < 0.1] = np.nan
+    d[0, :5] = [0.0, -3.0, np.inf, 1e-6, 89.999]
+    return d
+
+
+def test_the_switch_keeps_the_numpy_twins(use_numba):
+    use_numba(False)
+    assert not kernels.numba_enabled()
+    use_numba(True)
+    assert kernels.numba_enabled()
+
+
+@pytest.mark.parametrize("with_lift", [False, True])
+def test_ground_and_height_is_the_same_in_numba_and_numpy(with_lift):
+    d = disparity_with_gaps()
+    lift = np.linspace(0, 0.3, 1000).astype(np.float32) if with_lift else np.zeros(1, np.float32)
+    along = np.float32(0.01) * np.arange(80, dtype=np.float32) + np.float32(-4.0)
+    down = np.float32(0.2) * np.arange(60, dtype=np.float32)
+    (g1, h1), (g2, h2) = both(kernels._ground_and_height_loop, kernels._ground_and_height_numpy,
+                              d, along, down, lift, np.float32(50.0), np.float32(500.0))
+    np.testing.assert_array_equal(g1, g2)
+    np.testing.assert_array_equal(h1, h2)  # (NaN where the other is NaN)
+    assert np.isnan(h1[0, :2]).all() and np.isnan(h1[np.isnan(d)]).all()
+
+
+def test_ground_and_height_knows_the_answer_on_a_tilted_plane():
+    """A plane's own disparity is at height 0, twice it at half the camera's height."""
+    rows, cols = np.mgrid[0:40, 0:50].astype(np.float32)
+    plane = (0.02, 0.3, 2.0)
+    ground = np.float32(0.02) * cols + np.float32(0.3) * rows + np.float32(2.0)
+    for on in (True, False):
+        for d, expected in ((ground, 0.0), (2 * ground, 300.0)):
+            kernels.numba_enabled.cache_clear()
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setenv("DRIVABLE_NUMBA", "1" if on else "0")
+                g, h = kernels.ground_and_height(d, plane, 600.0)
+            np.testing.assert_allclose(g, ground, atol=1e-5)
+            np.testing.assert_allclose(h, expected, atol=1e-3)
+    kernels.numba_enabled.cache_clear()
+
+
+def test_lookup_depth_is_the_same_in_numba_and_numpy():
+    tables = _lookup_tables(disparity_camera(D415, GMRPD_GEOMETRY))
+    depth = np.random.default_rng(1).integers(0, 65536, (48, 64)).astype(np.uint16)
+    depth[0, :3] = [0, 65535, 10001]
+    (d1, r1, t1), (d2, r2, t2) = both(kernels._lookup_depth_loop, kernels._lookup_depth_numpy, depth, *tables)
+    np.testing.assert_array_equal(d1, d2)
+    np.testing.assert_array_equal(r1, r2)
+    assert t1 == t2 == r2.max()
+    with pytest.raises(ValueError, match="uint16"):
+        kernels.lookup_depth(depth.astype(np.int32), *tables)
+
+
+@pytest.mark.parametrize("step", [1, 2, 3])
+def test_row_histograms_are_the_same_in_numba_and_numpy(step):
+    values = np.random.default_rng(2).integers(-3, 40, (30, 47)).astype(np.int32)
+    a, b = both(kernels._row_histograms_loop, kernels._row_histograms_numpy, values, 35, step)
+    np.testing.assert_array_equal(a, b)
+    assert a.dtype == np.float32 and a.shape == (30, 35)
+    assert a.sum() == np.count_nonzero((values[:, ::step] >= 0) & (values[:, ::step] < 35))
+
+
+def test_the_robust_plane_fit_finds_the_plane_through_outliers_in_both():
+    rng = np.random.default_rng(3)
+    u, v = rng.uniform(0, 640, 5000), rng.uniform(200, 480, 5000)
+    d = 0.002 * u + 0.1 * v - 5.0 + rng.normal(0, 0.2, u.size)
+    d[:800] += rng.uniform(3, 30, 800)  # things standing on the ground
+    args = (u, v, d, 4, 0.3, kernels.MAD_TO_SIGMA, kernels.INLIER_SIGMAS)
+    (c1, s1, n1), (c2, s2, n2) = both(kernels._robust_plane_fit_loop, kernels._robust_plane_fit_numpy, *args)
+    np.testing.assert_allclose(c1, c2, rtol=1e-9, atol=1e-12)
+    assert s1 == pytest.approx(s2, rel=1e-9) and n1 == n2
+    assert np.all(np.abs(c1 - [0.002, 0.1, -5.0]) < [2e-4, 2e-4, 0.05]), c1
+    assert s1 == pytest.approx(0.2, rel=0.1) and 4000 < n1 < 4300  # (the outliers left out)
+
+
+def test_a_degenerate_plane_fit_is_none_in_both(use_numba):
+    u = np.arange(10.0)
+    for on in (True, False):
+        use_numba(on)
+        assert kernels.robust_plane_fit(u, u, u) is None  # (all points on one line: singular)
+
+
+def test_the_label_generator_gives_the_same_labels_with_and_without_numba(real_frames, use_numba):
+    params = params_for_mode("default")
+    for name, f in list(real_frames.items())[:3]:
+        use_numba(True)
+        fast = generate_label(f["rgb"], f["depth"], params)
+        use_numba(False)
+        slow = generate_label(f["rgb"], f["depth"], params)
+        np.testing.assert_array_equal(fast.label, slow.label, err_msg=name)
+        np.testing.assert_allclose(fast.height_mm, slow.height_mm, atol=1e-3, err_msg=name)
+        assert fast.camera_pose == pytest.approx(slow.camera_pose, rel=1e-6)
+        frame = prepare_frame(f["rgb"], f["depth"], params)
+        np.testing.assert_array_equal(fast.frame.disparity_int, frame.disparity_int)
