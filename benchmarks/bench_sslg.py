@@ -10,7 +10,9 @@ write) with 1 and N workers with process start taken out, and the ratios the
 throughput targets are stated in (generator / decode, one worker / decode, the
 speed-up of N workers).  Where numba is installed, the generator's total is
 measured again with the numpy twins of its compiled kernels
-(:mod:`drivable.sslg.kernels`), in the same run.
+(:mod:`drivable.sslg.kernels`), in the same run.  Everything runs with the
+process settings of ``drivable label`` (:func:`drivable.parallel.init_worker`:
+one OpenCV thread, freed memory kept by the allocator).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from drivable import generate_label, params_for_mode  # noqa: E402
 from drivable.dataset import example_data_dir  # noqa: E402
 from drivable.dataset import list_frames, read_depth, read_rgb  # noqa: E402
 from drivable.labelling import LabelJob, label_frames  # noqa: E402
+from drivable.parallel import init_worker  # noqa: E402
 from drivable.sslg import kernels  # noqa: E402
 
 
@@ -136,7 +139,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     args = ap.parse_args()
 
-    cv2.setNumThreads(1)
+    init_worker()  # (the settings 'drivable label' runs its frames with: one OpenCV thread, freed memory kept)
     refs = list_frames(args.data)
     frames = [(read_rgb(r.rgb), read_depth(r.depth)) for r in refs]
     print(f"{len(frames)} frames from {args.data}; {cpu_name()}, {os.cpu_count()} cores; single-threaded stages")

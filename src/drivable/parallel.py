@@ -12,6 +12,7 @@ these functions with several workers must do so under
 
 from __future__ import annotations
 
+import functools
 import multiprocessing as mp
 import signal
 from collections.abc import Callable, Iterable, Iterator
@@ -20,7 +21,7 @@ from typing import TypeVar
 
 import cv2
 
-__all__ = ["init_worker", "imap_in_workers", "imap_stream_in_workers", "run_in_workers", "Interrupted", "Terminated",
+__all__ = ["init_worker", "keep_freed_memory", "imap_in_workers", "imap_stream_in_workers", "run_in_workers", "Interrupted", "Terminated",
            "stop_on_sigterm", "stopped_as", "interruption_of"]
 
 
@@ -95,8 +96,39 @@ def interruption_of(exc: BaseException) -> KeyboardInterrupt | None:
     return None
 
 
+MMAP_THRESHOLD = 32 << 20
+TRIM_THRESHOLD = 128 << 20
+
+
+@functools.cache
+def keep_freed_memory(mmap_threshold: int = MMAP_THRESHOLD, trim_threshold: int = TRIM_THRESHOLD) -> bool:
+    """Let glibc's allocator keep freed memory for the next frame (arrays below
+    ``mmap_threshold`` from the heap, up to ``trim_threshold`` of it kept free)
+    instead of handing it back to the kernel after every frame.  A frame makes
+    dozens of image-sized arrays; by default most come back as fresh pages each
+    time (some 1300 page faults a GMRPD frame, about 1.5 ms of its 16).  Process-wide,
+    so it is for the processes the batch and stream commands run in, not for a
+    library call.  Returns whether it took effect (glibc only; elsewhere nothing
+    changes)."""
+    import ctypes
+    import platform
+
+    if platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        libc = ctypes.CDLL(None)
+        m_trim_threshold, m_mmap_threshold = -1, -3  # (malloc.h)
+        return bool(libc.mallopt(m_mmap_threshold, int(mmap_threshold)) and libc.mallopt(m_trim_threshold, int(trim_threshold)))
+    except (OSError, AttributeError):
+        return False
+
+
 def init_worker() -> None:
+    """Settings of a process that runs a batch's frames: single-threaded OpenCV
+    (parallelism comes from the processes), :func:`keep_freed_memory`, and in a
+    worker Ctrl-C ignored (the parent handles it) and SIGTERM's default action."""
     cv2.setNumThreads(1)
+    keep_freed_memory()
     if mp.parent_process() is not None:  # a worker: the parent handles Ctrl-C, SIGTERM ends it quietly
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)

@@ -50,9 +50,11 @@ def sslg_engine(camera: CameraModel, geometry: FrameGeometry, mode: str = "defau
     ``ground_tracking``, ``depth_smoothing``: the frames are one stream, the ground
     tracked over them with this weight and their depth smoothed with this alpha
     (:func:`~drivable.sslg.tracking.stream_tracker`)."""
+    from .parallel import keep_freed_memory
     from .sslg import generate_label_in_stream, params_for_mode
     from .sslg.tracking import stream_tracker
 
+    keep_freed_memory()
     params = params_for_mode(mode)
     tracker = stream_tracker(camera, geometry, ground_tracking, depth_smoothing)
 
