@@ -127,3 +127,21 @@ def test_the_label_generator_gives_the_same_labels_with_and_without_numba(real_f
         assert fast.camera_pose == pytest.approx(slow.camera_pose, rel=1e-6)
         frame = prepare_frame(f["rgb"], f["depth"], params)
         np.testing.assert_array_equal(fast.frame.disparity_int, frame.disparity_int)
+
+
+def test_hough_votes_are_the_same_in_numba_and_numpy_and_a_line_peaks():
+    from drivable.sslg import matlab_compat as mc
+
+    bw = np.zeros((120, 90), bool)
+    rows = np.arange(10, 110)
+    bw[rows, (0.5 * rows + 7).astype(int)] = True  # a line of 100 pixels
+    bw[np.random.default_rng(4).random(bw.shape) < 0.02] = True  # and scattered points
+    theta, rho = mc._theta_rho(bw.shape)
+    y, x = np.nonzero(bw)
+    t = np.deg2rad(theta)
+    a, b = both(kernels._hough_votes_loop, kernels._hough_votes_numpy, x.astype(float), y.astype(float),
+                np.cos(t), np.sin(t), float(rho[0]), rho.size)
+    np.testing.assert_array_equal(a, b)
+    assert a.sum() == x.size * theta.size  # (every point votes once at every angle)
+    r_idx, t_idx = mc.houghpeak(a)
+    assert a[r_idx, t_idx] >= 60 and abs(theta[t_idx] - np.degrees(np.arctan2(-0.5, 1))) <= 2.0, (a[r_idx, t_idx], theta[t_idx])

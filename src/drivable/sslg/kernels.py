@@ -21,7 +21,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit"]
+__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes"]
 
 
 @functools.cache
@@ -292,3 +292,40 @@ def robust_plane_fit(
     coef, sigma, inliers = _run(_robust_plane_fit_loop, _robust_plane_fit_numpy, u, v, d, int(iterations),
                                 float(min_inlier), MAD_TO_SIGMA, INLIER_SIGMAS)
     return None if inliers < 0 else (np.asarray(coef, np.float64), float(sigma), int(inliers))
+
+
+# --- the Hough transform's votes -----------------------------------------------------------------
+
+
+def _hough_votes_loop(x, y, cos_t, sin_t, rho0, n_rho):
+    n_theta = cos_t.size
+    votes = np.zeros((n_rho, n_theta), np.int64)
+    for i in range(x.size):
+        for t in range(n_theta):
+            r = x[i] * cos_t[t] + y[i] * sin_t[t] - rho0
+            votes[int(np.copysign(np.floor(abs(r) + 0.5), r)), t] += 1  # (MATLAB's round: halves away from 0)
+    return votes
+
+
+def _hough_votes_numpy(x, y, cos_t, sin_t, rho0, n_rho):
+    r = x[:, None] * cos_t[None, :] + y[:, None] * sin_t[None, :]
+    r -= rho0
+    rounded = np.abs(r)
+    rounded += 0.5
+    np.floor(rounded, out=rounded)
+    np.copysign(rounded, r, out=rounded)
+    flat = rounded.astype(np.int64) * cos_t.size + np.arange(cos_t.size)[None, :]
+    return np.bincount(flat.ravel(), minlength=n_rho * cos_t.size).reshape(n_rho, cos_t.size)
+
+
+def hough_votes(x: np.ndarray, y: np.ndarray, theta_rad: np.ndarray, rho0: float, n_rho: int) -> np.ndarray:
+    """The Hough accumulator ``H[rho index, theta index]`` of the points ``(x, y)``:
+    each point votes, at every angle, for the cell ``round(x cos t + y sin t - rho0)``
+    (MATLAB's round, float64); every cell must lie in ``[0, n_rho)``.
+
+    >>> hough_votes(np.array([0.0, 1.0]), np.array([1.0, 1.0]), np.array([0.0, np.pi / 2]), -2.0, 5).T.tolist()
+    [[0, 0, 1, 1, 0], [0, 0, 0, 2, 0]]
+    """
+    x, y = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, y))
+    theta_rad = np.asarray(theta_rad, np.float64)
+    return _run(_hough_votes_loop, _hough_votes_numpy, x, y, np.cos(theta_rad), np.sin(theta_rad), float(rho0), int(n_rho))

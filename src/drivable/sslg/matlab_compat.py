@@ -16,6 +16,8 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
+from .kernels import hough_votes
+
 __all__ = [
     "round_half_away",
     "imresize_bicubic",
@@ -263,12 +265,7 @@ def hough(bw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     theta, rho = _theta_rho(bw.shape)
     y, x = np.nonzero(bw)
-    t = np.deg2rad(theta)
-    r = x[:, None] * np.cos(t)[None, :] + y[:, None] * np.sin(t)[None, :]
-    r_idx = round_half_away(r - rho[0]).astype(np.int64)
-    flat = r_idx * theta.size + np.arange(theta.size)[None, :]
-    H = np.bincount(flat.ravel(), minlength=rho.size * theta.size).reshape(rho.size, theta.size)
-    return H, theta, rho
+    return hough_votes(x, y, np.deg2rad(theta), rho[0], rho.size), theta, rho
 
 
 def houghpeak(H: np.ndarray) -> tuple[int, int] | None:
