@@ -145,3 +145,13 @@ def test_hough_votes_are_the_same_in_numba_and_numpy_and_a_line_peaks():
     assert a.sum() == x.size * theta.size  # (every point votes once at every angle)
     r_idx, t_idx = mc.houghpeak(a)
     assert a[r_idx, t_idx] >= 60 and abs(theta[t_idx] - np.degrees(np.arctan2(-0.5, 1))) <= 2.0, (a[r_idx, t_idx], theta[t_idx])
+
+
+@pytest.mark.parametrize("missing", [0.5, np.nan])
+def test_clipped_inside_is_the_same_in_numba_and_numpy(missing):
+    values = disparity_with_gaps(5) * np.float32(3) - np.float32(40)  # (negative, above 1 after scaling, NaN, inf)
+    region = np.random.default_rng(5).random(values.shape) < 0.7
+    a, b = both(kernels._clipped_inside_loop, kernels._clipped_inside_numpy, values, region, np.float32(0.02), np.float32(missing))
+    np.testing.assert_array_equal(a, b)
+    assert (a[~region] == 0).all() and np.nanmin(a) >= 0 and np.nanmax(a) <= 1
+

@@ -15,6 +15,7 @@ import numpy as np
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, fill_holes, touching_counts
 from . import matlab_compat as mc
+from .kernels import clipped_inside
 
 __all__ = ["hole_components", "enclosed_holes", "depth_anomaly_map", "plane_anomaly_region", "height_evidence"]
 
@@ -141,9 +142,4 @@ def height_evidence(
     [[0.5, 1.0, 0.5, 0.0]]
     """
     check_mask(region, "region", check_map(height_mm, "height").shape)
-    evidence = np.where(region, height_mm, np.float32(0)).astype(np.float32, copy=False)
-    with np.errstate(invalid="ignore"):
-        evidence *= np.float32(1.0 / anomaly_height_mm)
-        np.clip(evidence, 0.0, 1.0, out=evidence)
-    evidence[np.isnan(evidence)] = missing_evidence  # (NaN outside the region is 0 already)
-    return evidence
+    return clipped_inside(height_mm, region, 1.0 / anomaly_height_mm, missing_evidence)

@@ -21,7 +21,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes"]
+__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside"]
 
 
 @functools.cache
@@ -329,3 +329,46 @@ def hough_votes(x: np.ndarray, y: np.ndarray, theta_rad: np.ndarray, rho0: float
     x, y = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, y))
     theta_rad = np.asarray(theta_rad, np.float64)
     return _run(_hough_votes_loop, _hough_votes_numpy, x, y, np.cos(theta_rad), np.sin(theta_rad), float(rho0), int(n_rho))
+
+
+# --- evidence in [0, 1] inside a region ----------------------------------------------------------
+
+
+def _clipped_inside_loop(values, region, scale, missing):
+    h, w = values.shape
+    out = np.empty((h, w), np.float32)
+    zero, one = np.float32(0.0), np.float32(1.0)
+    for i in range(h):
+        for j in range(w):
+            if not region[i, j]:
+                out[i, j] = zero
+                continue
+            x = values[i, j] * scale
+            if np.isnan(x):
+                out[i, j] = missing
+            else:
+                out[i, j] = min(max(x, zero), one)
+    return out
+
+
+def _clipped_inside_numpy(values, region, scale, missing):
+    out = np.where(region, values, np.float32(0))
+    with np.errstate(invalid="ignore"):
+        out *= scale
+        np.clip(out, 0.0, 1.0, out=out)
+    if not np.isnan(missing):
+        out[np.isnan(out)] = missing  # (NaN outside the region is 0 already)
+    return out
+
+
+def clipped_inside(values: np.ndarray, region: np.ndarray, scale: float, missing: float = float("nan")) -> np.ndarray:
+    """``clip(values * scale, 0, 1)`` inside ``region`` (``missing`` where the value
+    is NaN), 0 outside; float32.
+
+    >>> clipped_inside(np.array([[25.0, 80.0, np.nan, 10.0]], np.float32), np.array([[1, 1, 1, 0]], bool), 0.02, 0.5).tolist()
+    [[0.5, 1.0, 0.5, 0.0]]
+    """
+    values = np.ascontiguousarray(values, dtype=np.float32)
+    region = np.ascontiguousarray(region, dtype=bool)
+    return _run(_clipped_inside_loop, _clipped_inside_numpy, values, region, np.float32(scale), np.float32(missing))
+

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..masks import check_map, check_mask
 from . import matlab_compat as mc
+from .kernels import clipped_inside
 
 __all__ = ["lab_image", "gaussian_kernel_1d", "rgb_anomaly_original", "rgb_anomaly_map", "rgb_anomaly_final"]
 
@@ -165,10 +166,9 @@ def rgb_anomaly_final(
     [[0.0, 1.0, 0.0]]
     """
     region = check_mask(region, "region", check_map(original, "R_o").shape)
-    r = np.where(region, np.asarray(original, np.float32), np.float32(0))
     if normalisation == "colour":
-        r *= np.float32(1.0 / delta_e**2)
-        return np.clip(r, 0.0, 1.0, out=r)
+        return clipped_inside(original, region, 1.0 / delta_e**2)
+    r = np.where(region, np.asarray(original, np.float32), np.float32(0))
     if normalisation == "row":
         return mc.mapminmax_rows(r)
     lo, hi = r.min(), r.max()
