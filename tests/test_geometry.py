@@ -166,3 +166,13 @@ def test_a_ramp_beyond_a_slope_break_is_ground_and_a_step_is_not():
     platform = far & (z < 4.5)
     stepped = generate_label(rgb, depth, params_for_mode("default"), cam, g)
     assert (stepped.label[platform] == 1).mean() < 0.05  # 15 cm up: not followed, not drivable
+
+
+def test_an_anomalys_height_percentile_is_numpys():
+    from drivable.sslg.anomalies import HEIGHT_PERCENTILE, _percentile
+
+    rng = np.random.default_rng(0)
+    for n in list(range(1, 40)) + [257, 1000, 2999]:
+        for values in (rng.normal(80, 40, n).astype(np.float32), np.round(rng.normal(80, 40, n)).astype(np.float32)):
+            for q in (HEIGHT_PERCENTILE, 50.0, 0.0, 100.0):
+                assert _percentile(values, q) == float(np.percentile(values, q)), (n, q)

@@ -10,11 +10,29 @@ import numpy as np
 from ..geometry import CameraModel
 from ..labels import ANOMALY_HEIGHT_MM, LARGE_ANOMALY_HEIGHT_MM, height_category
 from ..masks import bounding_slices, check_mask, components_with_stats
+from .ground import median
 
 __all__ = ["describe_anomalies"]
 
 HEIGHT_PERCENTILE = 95.0
 """An anomaly's height is this percentile of its pixels' heights (robust to single noisy pixels)."""
+
+
+def _percentile(values: np.ndarray, q: float) -> float:
+    """``np.percentile(values, q)`` (its linear method, the same number) by one
+    partition, without its overhead (a frame has a few anomalies, each small).
+
+    >>> v = np.array([3.0, 1.0, 4.0, 1.0, 5.0], np.float32)
+    >>> _percentile(v, 95.0) == float(np.percentile(v, 95.0)), _percentile(v, 50.0)
+    (True, 3.0)
+    """
+    pos = q / 100.0 * (values.size - 1)
+    lo = int(np.floor(pos))
+    hi = min(lo + 1, values.size - 1)
+    part = np.partition(values, (lo, hi) if hi > lo else lo)
+    a, b = part[lo], part[hi]
+    t = pos - lo
+    return float(b - (b - a) * (1 - t)) if t >= 0.5 else float(a + (b - a) * t)  # (numpy's lerp, both halves)
 
 
 def _record(area: int, box: list[int], heights: np.ndarray, disparities: np.ndarray, camera: CameraModel,
@@ -23,9 +41,9 @@ def _record(area: int, box: list[int], heights: np.ndarray, disparities: np.ndar
     record: dict = {"pixels": area, "bbox_xywh": box, "valid_depth_fraction": round(float(ok.mean()), 3)}
     if not ok.any():
         return {**record, "height_cm": None, "distance_m": None, "class": "unmeasured"}
-    top = float(np.percentile(heights[ok], HEIGHT_PERCENTILE))
+    top = _percentile(heights[ok], HEIGHT_PERCENTILE)
     record["height_cm"] = round(top / 10.0, 1)
-    record["distance_m"] = round(float(camera.fb / np.median(disparities[ok])) / 1000.0, 2)
+    record["distance_m"] = round(float(camera.fb / median(disparities[ok])) / 1000.0, 2)
     record["class"] = height_category(top, anomaly_mm=anomaly_mm, large_mm=large_mm)
     return record
 
