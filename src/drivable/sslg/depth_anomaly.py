@@ -46,8 +46,8 @@ def hole_components(drivable: np.ndarray, *, min_size: float = 25.0, max_size: f
     for k, c in enumerate(outer, start=1):
         labels[c[:, 0, 1], c[:, 0, 0]] = k
     sizes = mc.bwarea_by_label(labels, len(outer))[1:]
-    keep = (sizes > min_size) & (sizes < max_size)
-    return fill_holes(np.isin(labels, np.nonzero(keep)[0] + 1))
+    keep = np.r_[False, (sizes > min_size) & (sizes < max_size)]
+    return fill_holes(keep[labels])
 
 
 def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None, *, min_contact: float = 1.0) -> np.ndarray:
@@ -77,10 +77,11 @@ def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None, *, m
     n, comp = cv2.connectedComponents(h.view(np.uint8), connectivity=8)
     d, c = drivable[roi], closure[roi]
     on_drivable, on_closure = touching_counts(comp, n, d, c & ~d)
-    reject = np.flatnonzero(on_drivable[1:] < min_contact * on_closure[1:]) + 1
-    if reject.size:
+    kept = on_drivable >= min_contact * on_closure
+    if not kept[1:].all():
+        kept[0] = False
         holes = holes.copy()
-        holes[roi] = h & ~np.isin(comp, reject)
+        holes[roi] = kept[comp]  # (one lookup per pixel: what is not a hole is component 0)
     return holes
 
 
