@@ -123,23 +123,6 @@ def fit_ground_plane(
     (a, b, c), sigma, inliers = fit
     return GroundPlane(float(a), float(b), float(c), sigma, inliers * stride * stride)
 
-def median(values: np.ndarray) -> float:
-    """``np.median`` of a 1-D array without its overhead (one partition; the
-    profile and the robust fits take many medians of small arrays).
-
-    >>> median(np.array([3.0, 1.0, 2.0])), median(np.array([4.0, 1.0, 3.0, 2.0]))
-    (2.0, 2.5)
-    """
-    n = values.size
-    if n == 0:
-        return float("nan")
-    k = n // 2
-    if n % 2:
-        return float(np.partition(values, k)[k])
-    part = np.partition(values, (k - 1, k))
-    return 0.5 * (float(part[k - 1]) + float(part[k]))
-
-
 def height_above_ground(disparity: np.ndarray, ground_disparity: np.ndarray, camera_height_mm: float) -> np.ndarray:
     """Metric height (mm) of every pixel above the ground plane; NaN where depth is invalid.
 

@@ -9,7 +9,7 @@ imported on the first call, not with the package; ``DRIVABLE_NUMBA=0`` in the
 environment keeps the numpy twins (for comparison, or where numba misbehaves).
 Compiled kernels are cached on disk (numba's ``cache=True``), release the GIL
 (``nogil``) so that decoding threads run beside them, and use no threads of
-their own.
+their own.  ``median`` is the one-partition median the fits and records share.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside"]
+__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median"]
 
 
 @functools.cache
@@ -258,13 +258,21 @@ def _robust_plane_fit_numpy(u, v, d, iterations, min_inlier, mad_to_sigma, inlie
         except np.linalg.LinAlgError:
             return coef, sigma, -1
         res = np.abs(d - A @ coef)
-        sigma = mad_to_sigma * _median(res[keep])
+        sigma = mad_to_sigma * median(res[keep])
         keep = res < max(inlier_sigmas * sigma, min_inlier)
     return coef, sigma, int(keep.sum())
 
 
-def _median(values: np.ndarray) -> float:
+def median(values: np.ndarray) -> float:
+    """``np.median`` of a 1-D array without its overhead (one partition; the
+    profile and the robust fits take many medians of small arrays).
+
+    >>> median(np.array([3.0, 1.0, 2.0])), median(np.array([4.0, 1.0, 3.0, 2.0]))
+    (2.0, 2.5)
+    """
     n = values.size
+    if n == 0:
+        return float("nan")
     k = n // 2
     if n % 2:
         return float(np.partition(values, k)[k])
