@@ -155,3 +155,21 @@ def test_clipped_inside_is_the_same_in_numba_and_numpy(missing):
     np.testing.assert_array_equal(a, b)
     assert (a[~region] == 0).all() and np.nanmin(a) >= 0 and np.nanmax(a) <= 1
 
+
+
+def test_the_drivable_and_closure_masks_are_the_same_in_numba_and_numpy():
+    rng = np.random.default_rng(7)
+    height = (rng.normal(0, 80, (60, 80))).astype(np.float32)
+    height[rng.random(height.shape) < 0.1] = np.nan
+    ground = disparity_with_gaps(7) * np.float32(0.3)
+    disparity = disparity_with_gaps(8) * np.float32(0.3)
+    drivable = rng.random(height.shape) < 0.5
+    for d_min in (0.0, 8.0, np.inf):
+        a, b = both(kernels._ground_within_loop, kernels._ground_within_numpy, height, ground, np.float32(50), np.float32(d_min))
+        np.testing.assert_array_equal(a, b)
+        (c1, r1), (c2, r2) = both(kernels._closure_and_reach_loop, kernels._closure_and_reach_numpy,
+                                  drivable, disparity, ground, height, np.float32(d_min), np.float32(50))
+        np.testing.assert_array_equal(c1, c2)
+        np.testing.assert_array_equal(r1, r2)
+        if d_min == 8.0:  # (a range limit inside the data: both masks hold some pixels, not all)
+            assert 0 < a.sum() < a.size and 0 < c1.sum() < c1.size and 0 < r1.sum() < r1.size

@@ -15,7 +15,7 @@ import numpy as np
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, fill_holes, touching_counts
 from . import matlab_compat as mc
-from .kernels import clipped_inside
+from .kernels import clipped_inside, closure_and_reach
 
 __all__ = ["hole_components", "enclosed_holes", "depth_anomaly_map", "plane_anomaly_region", "height_evidence"]
 
@@ -116,13 +116,9 @@ def plane_anomaly_region(
     shape = check_mask(drivable, "drivable").shape
     for name, m in (("disparity", disparity), ("ground disparity", ground_disparity), ("height", height_mm)):
         check_map(m, name, shape)
-    in_range = ground_disparity > min_ground_disparity
-    with np.errstate(invalid="ignore"):
-        near = disparity >= min_ground_disparity
-        below = height_mm < -anomaly_height_mm
-    beyond = ((ground_disparity > 0) & ~in_range & ~near) | (below & ~drivable)
+    beyond, reach = closure_and_reach(drivable, disparity, ground_disparity, height_mm, min_ground_disparity, anomaly_height_mm)
     holes = enclosed_holes(drivable, beyond, min_contact=min_contact)
-    return drivable | (holes & (in_range | near))
+    return drivable | (holes & reach)
 
 
 def height_evidence(

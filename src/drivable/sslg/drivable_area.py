@@ -10,6 +10,7 @@ import numpy as np
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import check_map
 from . import matlab_compat as mc
+from .kernels import ground_within
 from .lines import VDisparityLine
 
 __all__ = ["band_mask", "drivable_from_line", "drivable_from_plane", "anomaly_lines_mask"]
@@ -94,9 +95,7 @@ def drivable_from_plane(
     [[True, False, True, False]]
     """
     check_map(ground_disparity, "ground disparity", check_map(height_mm, "height").shape)
-    with np.errstate(invalid="ignore"):
-        ground = (np.abs(height_mm) < anomaly_height_mm) & (ground_disparity > min_ground_disparity)
-    return _median(ground, median_size)
+    return _median(ground_within(height_mm, ground_disparity, anomaly_height_mm, min_ground_disparity), median_size)
 
 
 def anomaly_lines_mask(disparity: np.ndarray, lines: tuple[VDisparityLine, ...], *, band_px: float = 3.0) -> np.ndarray:

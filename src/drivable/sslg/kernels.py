@@ -21,7 +21,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median"]
+__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach"]
 
 
 @functools.cache
@@ -380,3 +380,71 @@ def clipped_inside(values: np.ndarray, region: np.ndarray, scale: float, missing
     region = np.ascontiguousarray(region, dtype=bool)
     return _run(_clipped_inside_loop, _clipped_inside_numpy, values, region, np.float32(scale), np.float32(missing))
 
+
+
+# --- the masks of default mode's drivable area and its closure -----------------------------------
+
+
+def _ground_within_loop(height, ground, anomaly_height, min_ground):
+    h, w = height.shape
+    out = np.empty((h, w), np.bool_)
+    for i in range(h):
+        for j in range(w):
+            out[i, j] = abs(height[i, j]) < anomaly_height and ground[i, j] > min_ground
+    return out
+
+
+def _ground_within_numpy(height, ground, anomaly_height, min_ground):
+    with np.errstate(invalid="ignore"):
+        return (np.abs(height) < anomaly_height) & (ground > min_ground)
+
+
+def ground_within(height: np.ndarray, ground: np.ndarray, anomaly_height: float, min_ground: float) -> np.ndarray:
+    """``|height| < anomaly_height`` where the ground's disparity exceeds ``min_ground``
+    (NaN heights are not within).
+
+    >>> ground_within(np.array([[10.0, 80.0, np.nan, 10.0]], np.float32), np.array([[20.0, 20.0, 20.0, 5.0]], np.float32), 50.0, 8.0).tolist()
+    [[True, False, False, False]]
+    """
+    height, ground = (np.ascontiguousarray(a, dtype=np.float32) for a in (height, ground))
+    return _run(_ground_within_loop, _ground_within_numpy, height, ground, np.float32(anomaly_height), np.float32(min_ground))
+
+
+def _closure_and_reach_loop(drivable, disparity, ground, height, min_ground, anomaly_height):
+    h, w = drivable.shape
+    closure = np.empty((h, w), np.bool_)
+    reach = np.empty((h, w), np.bool_)
+    low = -anomaly_height
+    for i in range(h):
+        for j in range(w):
+            g = ground[i, j]
+            in_range = g > min_ground
+            near = disparity[i, j] >= min_ground
+            closure[i, j] = (g > 0 and not in_range and not near) or (height[i, j] < low and not drivable[i, j])
+            reach[i, j] = in_range or near
+    return closure, reach
+
+
+def _closure_and_reach_numpy(drivable, disparity, ground, height, min_ground, anomaly_height):
+    in_range = ground > min_ground
+    with np.errstate(invalid="ignore"):
+        near = disparity >= min_ground
+        below = height < -anomaly_height
+    return ((ground > 0) & ~in_range & ~near) | (below & ~drivable), in_range | near
+
+
+def closure_and_reach(drivable: np.ndarray, disparity: np.ndarray, ground: np.ndarray, height: np.ndarray,
+                      min_ground: float, anomaly_height: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~drivable.sslg.depth_anomaly.plane_anomaly_region`'s two masks: what
+    closes the drivable area (ground beyond ``min_ground`` seen by no nearer
+    depth, or a point more than ``anomaly_height`` below the ground off the
+    drivable area), and what is in range (by the ground or by its own depth).
+
+    >>> one = lambda *v: np.array([v], np.float32)
+    >>> closure_and_reach(np.array([[0, 0, 0]], bool), one(np.nan, 20, 20), one(5, 20, 20), one(np.nan, 0, -80), 8.0, 50.0)
+    (array([[ True, False,  True]]), array([[False,  True,  True]]))
+    """
+    drivable = np.ascontiguousarray(drivable, dtype=bool)
+    disparity, ground, height = (np.ascontiguousarray(a, dtype=np.float32) for a in (disparity, ground, height))
+    return _run(_closure_and_reach_loop, _closure_and_reach_numpy, drivable, disparity, ground, height,
+                np.float32(min_ground), np.float32(anomaly_height))
