@@ -183,3 +183,19 @@ def test_expand_and_is_the_same_in_numba_and_numpy(shape):
     a, b = both(kernels._expand_and_loop, kernels._expand_and_numpy, grid, 2, first, second)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(a, np.kron(grid, np.ones((2, 2), bool))[: shape[0], : shape[1]] & first & second)
+
+
+def test_a_kernel_numba_cannot_compile_falls_back_to_its_twin(monkeypatch):
+    from numba.core.errors import TypingError
+
+    def refuses(*args):
+        raise TypingError("no such type here")
+
+    monkeypatch.setattr(kernels, "_compiled", lambda loop: refuses)
+    monkeypatch.setattr(kernels, "_NOT_COMPILED", {})
+    values = np.random.default_rng(10).integers(-1, 9, (6, 7)).astype(np.int32)
+    with pytest.warns(RuntimeWarning, match="could not compile _row_histograms_loop"):
+        counts = kernels.row_histograms(values, 8)
+    np.testing.assert_array_equal(counts, kernels._row_histograms_numpy(values, 8, 1))
+    assert "_row_histograms_loop" in kernels._NOT_COMPILED
+    kernels.row_histograms(values, 8)  # (warned once; the twin from then on)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 from collections.abc import Callable
 
 import cv2
@@ -47,8 +48,23 @@ def _compiled(loop: Callable) -> Callable:
         return numba.njit(loop, nogil=True, error_model="numpy")
 
 
+_NOT_COMPILED: dict[str, str] = {}
+"""Kernels numba failed to compile here (name -> why): their numpy twins serve instead."""
+
+
 def _run(loop: Callable, twin: Callable, *args):
-    return _compiled(loop)(*args) if numba_enabled() else twin(*args)
+    if numba_enabled() and loop.__name__ not in _NOT_COMPILED:
+        try:
+            return _compiled(loop)(*args)
+        except Exception as exc:  # (a numba that cannot compile a kernel here: its twin gives the same numbers)
+            from numba.core.errors import NumbaError
+
+            if not isinstance(exc, NumbaError):
+                raise
+            _NOT_COMPILED[loop.__name__] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+            warnings.warn(f"numba could not compile {loop.__name__} ({_NOT_COMPILED[loop.__name__]}); "
+                          "its numpy twin is used", RuntimeWarning, stacklevel=3)
+    return twin(*args)
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
