@@ -199,3 +199,18 @@ def test_a_kernel_numba_cannot_compile_falls_back_to_its_twin(monkeypatch):
     np.testing.assert_array_equal(counts, kernels._row_histograms_numpy(values, 8, 1))
     assert "_row_histograms_loop" in kernels._NOT_COMPILED
     kernels.row_histograms(values, 8)  # (warned once; the twin from then on)
+
+
+def test_warm_up_compiles_every_kernel_the_label_generator_calls(real_frames, use_numba):
+    """After ``warm_up`` a stream's first frame compiles nothing (numba compiles once
+    per type signature: read-only tables, int32 or float32, are types of their own)."""
+    use_numba(True)
+    kernels.warm_up()
+    loops = [v for k, v in vars(kernels).items() if k.endswith("_loop")]
+    before = {loop: set(kernels._compiled(loop).signatures) for loop in loops}
+    assert all(before.values())
+    f = next(iter(real_frames.values()))
+    for mode in ("default", "reference", "paper"):
+        generate_label(f["rgb"], f["depth"], params_for_mode(mode))
+    for loop in loops:
+        assert set(kernels._compiled(loop).signatures) == before[loop], loop.__name__

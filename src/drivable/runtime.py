@@ -52,9 +52,11 @@ def sslg_engine(camera: CameraModel, geometry: FrameGeometry, mode: str = "defau
     (:func:`~drivable.sslg.tracking.stream_tracker`)."""
     from .parallel import keep_freed_memory
     from .sslg import generate_label_in_stream, params_for_mode
+    from .sslg.kernels import warm_up
     from .sslg.tracking import stream_tracker
 
     keep_freed_memory()
+    warm_up()  # (compiled before the first frame, which would otherwise be late by it)
     params = params_for_mode(mode)
     tracker = stream_tracker(camera, geometry, ground_tracking, depth_smoothing)
 

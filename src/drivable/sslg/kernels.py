@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "expand_and"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "expand_and"]
 
 
 @functools.cache
@@ -65,6 +65,29 @@ def _run(loop: Callable, twin: Callable, *args):
             warnings.warn(f"numba could not compile {loop.__name__} ({_NOT_COMPILED[loop.__name__]}); "
                           "its numpy twin is used", RuntimeWarning, stacklevel=3)
     return twin(*args)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every kernel now, on tiny inputs of the
+    types the label generator passes, so that a stream's first frame is not late
+    by the compilation (seconds the first time, a fraction of one from the cache).
+    Nothing happens without numba."""
+    if not numba_enabled():
+        return
+    image, mask = np.ones((4, 4), np.float32), np.ones((4, 4), bool)
+    tables = np.ones(65536, np.float32), np.ones(65536, np.int32)
+    for table in tables:
+        table.flags.writeable = False  # (as prepare's tables are: numba types read-only arrays apart)
+    points = np.arange(12, dtype=np.float64)
+    ground_and_height(image, (0.0, 0.1, 1.0), 500.0, np.zeros(3, np.float32), 0.02)
+    lookup_depth(np.zeros((4, 4), np.uint16), *tables)
+    row_histograms(np.zeros((4, 4), np.int32), 3, 2)
+    robust_plane_fit(points, points % 3, points)
+    hough_votes(points, points, np.zeros(3), -20.0, 60)
+    clipped_inside(image, mask, 0.02, 0.5)
+    ground_within(image, image, 50.0, 8.0)
+    closure_and_reach(mask, image, image, image, 8.0, 50.0)
+    expand_and(mask[:2, :2], 2, mask, mask)
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
