@@ -105,8 +105,10 @@ def keep_freed_memory(mmap_threshold: int = MMAP_THRESHOLD, trim_threshold: int 
     """Let glibc's allocator keep freed memory for the next frame (arrays below
     ``mmap_threshold`` from the heap, up to ``trim_threshold`` of it kept free)
     instead of handing it back to the kernel after every frame.  A frame makes
-    dozens of image-sized arrays; by default most come back as fresh pages each
-    time (some 1300 page faults a GMRPD frame, about 1.5 ms of its 16).  Process-wide,
+    dozens of image-sized arrays, and by default many come back as fresh pages
+    each time: about 1000 page faults a GMRPD frame in reference mode (80 with
+    this), and 1350 in default mode before its compiled kernels (about 1.5 ms of
+    18), 200-400 with them (50).  Process-wide,
     so it is for the processes the batch and stream commands run in, not for a
     library call.  Returns whether it took effect (glibc only; elsewhere nothing
     changes)."""
