@@ -175,15 +175,6 @@ def test_the_drivable_and_closure_masks_are_the_same_in_numba_and_numpy():
             assert 0 < a.sum() < a.size and 0 < c1.sum() < c1.size and 0 < r1.sum() < r1.size
 
 
-@pytest.mark.parametrize("shape", [(60, 80), (61, 79)])
-def test_expand_and_is_the_same_in_numba_and_numpy(shape):
-    rng = np.random.default_rng(9)
-    grid = rng.random(((shape[0] + 1) // 2, (shape[1] + 1) // 2)) < 0.5
-    first, second = rng.random(shape) < 0.7, rng.random(shape) < 0.7
-    a, b = both(kernels._expand_and_loop, kernels._expand_and_numpy, grid, 2, first, second)
-    np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(a, np.kron(grid, np.ones((2, 2), bool))[: shape[0], : shape[1]] & first & second)
-
 
 def test_a_kernel_numba_cannot_compile_falls_back_to_its_twin(monkeypatch):
     from numba.core.errors import TypingError

@@ -30,7 +30,6 @@ from ..geometry import CameraModel, FrameGeometry
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, components_with_stats, touching_counts
 from .ground import GroundPlane
-from .kernels import expand_and
 
 __all__ = ["MAX_OBJECT_FOOTPRINT_MM", "raised_structures", "drop_boundary_anomalies"]
 
@@ -182,7 +181,7 @@ def raised_structures(
         near = disparity >= min_disparity
     boundary = _component_masks(comp, stats, long)
     objects = cv2.dilate(_component_masks(comp, stats, standing).view(np.uint8), np.ones((3, 3), np.uint8)).view(bool) & ~boundary
-    return expand_and(boundary, GRID, raised_full), expand_and(objects, GRID, raised_full, near)  # (objects: with their outline)
+    return _full_size(boundary, shape) & raised_full, _full_size(objects, shape) & raised_full & near  # (objects: with their outline)
 
 
 def _pooled(image: np.ndarray) -> np.ndarray:
@@ -203,6 +202,12 @@ def _pooled(image: np.ndarray) -> np.ndarray:
     for k in range(1, GRID):
         combine(out, cols[..., k], out=out)
     return out
+
+
+def _full_size(grid_mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A mask on the ``GRID`` map back at full size (each grid pixel its block)."""
+    up = cv2.resize(grid_mask.view(np.uint8), (grid_mask.shape[1] * GRID, grid_mask.shape[0] * GRID), interpolation=cv2.INTER_NEAREST)
+    return up[: shape[0], : shape[1]].view(bool)
 
 
 def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_footprint_mm: float) -> tuple[np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "expand_and"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach"]
 
 
 @functools.cache
@@ -87,7 +87,6 @@ def warm_up() -> None:
     clipped_inside(image, mask, 0.02, 0.5)
     ground_within(image, image, 50.0, 8.0)
     closure_and_reach(mask, image, image, image, 8.0, 50.0)
-    expand_and(mask[:2, :2], 2, mask, mask)
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -488,36 +487,3 @@ def closure_and_reach(drivable: np.ndarray, disparity: np.ndarray, ground: np.nd
     return _run(_closure_and_reach_loop, _closure_and_reach_numpy, drivable, disparity, ground, height,
                 np.float32(min_ground), np.float32(anomaly_height))
 
-
-# --- a coarse mask back at full size ---------------------------------------------------------
-
-
-def _expand_and_loop(grid, block, first, second):
-    h, w = first.shape
-    out = np.empty((h, w), np.bool_)
-    for i in range(h):
-        gi = grid[i // block]
-        for j in range(w):
-            out[i, j] = gi[j // block] and first[i, j] and second[i, j]
-    return out
-
-
-def _expand_and_numpy(grid, block, first, second):
-    h, w = first.shape
-    up = cv2.resize(grid.view(np.uint8), (grid.shape[1] * block, grid.shape[0] * block), interpolation=cv2.INTER_NEAREST)
-    return up[:h, :w].view(bool) & first & second
-
-
-def expand_and(grid: np.ndarray, block: int, first: np.ndarray, second: np.ndarray | None = None) -> np.ndarray:
-    """A mask of ``block`` x ``block`` blocks (``grid``) back at the full size of
-    ``first`` (each grid pixel its block, cut at the edge), and ``first`` and
-    ``second`` with it.
-
-    >>> expand_and(np.array([[True, False]]), 2, np.ones((2, 3), bool)).tolist()
-    [[True, True, False], [True, True, False]]
-    """
-    grid, first = np.ascontiguousarray(grid, dtype=bool), np.ascontiguousarray(first, dtype=bool)
-    second = first if second is None else np.ascontiguousarray(second, dtype=bool)
-    if grid.shape[0] * block < first.shape[0] or grid.shape[1] * block < first.shape[1]:
-        raise ValueError(f"expand_and: a {grid.shape} grid of {block}-pixel blocks does not cover {first.shape}")
-    return _run(_expand_and_loop, _expand_and_numpy, grid, int(block), first, second)
