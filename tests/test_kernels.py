@@ -205,3 +205,11 @@ def test_warm_up_compiles_every_kernel_the_label_generator_calls(real_frames, us
         generate_label(f["rgb"], f["depth"], params_for_mode(mode))
     for loop in loops:
         assert set(kernels._compiled(loop).signatures) == before[loop], loop.__name__
+
+
+def test_the_plane_fit_refuses_points_that_are_not_finite(use_numba):
+    u = np.arange(20.0)
+    for on in (True, False):
+        use_numba(on)
+        with pytest.raises(ValueError, match="finite"):
+            kernels.robust_plane_fit(u, u % 4, np.where(u > 10, np.nan, u))

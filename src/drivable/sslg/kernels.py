@@ -335,6 +335,8 @@ def robust_plane_fit(
     ([0.5, -0.25, 3.0], 600)
     """
     u, v, d = (np.ascontiguousarray(x, dtype=np.float64) for x in (u, v, d))
+    if not (np.isfinite(u).all() and np.isfinite(v).all() and np.isfinite(d).all()):
+        raise ValueError("robust_plane_fit: the points must be finite")
     coef, sigma, inliers = _run(_robust_plane_fit_loop, _robust_plane_fit_numpy, u, v, d, int(iterations),
                                 float(min_inlier), MAD_TO_SIGMA, INLIER_SIGMAS)
     return None if inliers < 0 else (np.asarray(coef, np.float64), float(sigma), int(inliers))

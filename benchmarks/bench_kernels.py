@@ -1,0 +1,101 @@
+"""Each compiled kernel of the label generator against its numpy twin, on the maps
+of a real frame (:mod:`drivable.sslg.kernels`), single-threaded.
+
+    python benchmarks/bench_kernels.py [--data DIR] [--repeats 7]
+
+Prints a Markdown table: ms per call of the numba kernel and of its numpy twin
+(the minimum over ``--repeats`` runs of 20 calls), their ratio, and whether the
+two gave the same numbers.  A kernel slower than its twin is a kernel to drop.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import timeit  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from drivable import generate_label, params_for_mode  # noqa: E402
+from drivable.dataset import example_data_dir, list_frames, read_depth, read_rgb  # noqa: E402
+from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E402
+from drivable.sslg import kernels  # noqa: E402
+from drivable.sslg.lines import _edges_for_hough  # noqa: E402
+from drivable.sslg.prepare import _lookup_tables  # noqa: E402
+
+
+def kernel_arguments(data: Path) -> dict[str, tuple]:
+    """The arguments each kernel's loop takes in the label generator, from the first frame of ``data``."""
+    ref = list_frames(data)[0]
+    rgb, depth = read_rgb(ref.rgb), read_depth(ref.depth)
+    res = generate_label(rgb, depth, params_for_mode("default"))
+    d, h, region = res.frame.disparity, res.height_mm, res.anomaly_region
+    ground = d * np.float32(0.9)
+    depth_p = cv2.resize(GMRPD_GEOMETRY.crop(depth), (GMRPD_GEOMETRY.proc_width, GMRPD_GEOMETRY.proc_height),
+                         interpolation=cv2.INTER_NEAREST)
+    p = res.plane
+    along = np.float32(p.a) * np.arange(d.shape[1], dtype=np.float32) + np.float32(p.c)
+    down = np.float32(p.b) * np.arange(d.shape[0], dtype=np.float32)
+    v, u = np.nonzero(res.drivable[::6, ::6] & np.isfinite(d[::6, ::6]))
+    fit = (u * 6.0, v * 6.0, d[::6, ::6][v, u].astype(np.float64), 4, 0.3, kernels.MAD_TO_SIGMA, kernels.INLIER_SIGMAS)
+    bw = _edges_for_hough(res.vdisparity_filtered)  # (what Hough reads)
+    y, x = np.nonzero(bw)
+    theta = np.deg2rad(np.arange(-90.0, 90.0))
+    q = int(np.ceil(np.hypot(*bw.shape)))
+    a50, dmin = np.float32(50.0), np.float32(8.0)
+    return {
+        "ground_and_height": (kernels._ground_and_height_loop, kernels._ground_and_height_numpy,
+                              d, along, down, np.linspace(0, 0.2, 4000).astype(np.float32), np.float32(50.0), np.float32(800.0)),
+        "lookup_depth": (kernels._lookup_depth_loop, kernels._lookup_depth_numpy,
+                         depth_p, *_lookup_tables(disparity_camera(D415, GMRPD_GEOMETRY))),
+        "row_histograms": (kernels._row_histograms_loop, kernels._row_histograms_numpy,
+                           res.frame.disparity_int, int(res.frame.disparity_int.max()) + 1, 2),
+        "robust_plane_fit": (kernels._robust_plane_fit_loop, kernels._robust_plane_fit_numpy, *fit),
+        "hough_votes": (kernels._hough_votes_loop, kernels._hough_votes_numpy,
+                        x.astype(np.float64), y.astype(np.float64), np.cos(theta), np.sin(theta), float(-q), 2 * q + 1),
+        "clipped_inside": (kernels._clipped_inside_loop, kernels._clipped_inside_numpy, h, region, np.float32(0.02), np.float32(0.5)),
+        "ground_within": (kernels._ground_within_loop, kernels._ground_within_numpy, h, ground, a50, dmin),
+        "closure_and_reach": (kernels._closure_and_reach_loop, kernels._closure_and_reach_numpy,
+                              res.drivable, d, ground, h, dmin, a50),
+    }
+
+
+def same(a, b) -> bool:
+    if isinstance(a, tuple):
+        return all(same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return a.shape == b.shape and (np.array_equal(a, b, equal_nan=True) or np.allclose(a, b, rtol=1e-9, equal_nan=True))
+    return a == b or (np.isfinite(a) and abs(a - b) <= 1e-9 * abs(a))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=example_data_dir())
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args()
+    if not kernels.numba_enabled():
+        print("numba is not installed (pip install -e '.[fast]') or DRIVABLE_NUMBA=0: nothing to compare", file=sys.stderr)
+        return 1
+    cv2.setNumThreads(1)
+    import numba
+
+    print(f"numba {numba.__version__}, one frame of {args.data}; ms per call, minimum of {args.repeats} runs of 20 calls\n")
+    print("| kernel | numba | numpy | numpy / numba | the same numbers |")
+    print("|---|---|---|---|---|")
+    for name, (loop, twin, *call) in kernel_arguments(args.data).items():
+        compiled = kernels._compiled(loop)
+        agree = same(compiled(*call), twin(*call))
+        ms = [min(timeit.repeat(lambda f=f: f(*call), number=20, repeat=args.repeats)) / 20 * 1000 for f in (compiled, twin)]
+        print(f"| {name} | {ms[0]:.3f} | {ms[1]:.3f} | {ms[1] / ms[0]:.1f} | {'yes' if agree else 'NO'} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
