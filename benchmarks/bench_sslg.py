@@ -8,9 +8,9 @@ drivable's readers, which use the fastest), the generator's time per stage per
 mode, end-to-end time per frame of ``label_frames`` (decode, label, encode,
 write) with 1 and N workers with process start taken out, and the ratios the
 throughput targets are stated in (generator / decode, one worker / decode, the
-speed-up of N workers).  Where numba is installed, the generator's total is
-measured again with the numpy twins of its compiled kernels
-(:mod:`drivable.sslg.kernels`), in the same run.  Everything runs with the
+speed-up of N workers).  Where numba is installed, every run of a frame is
+followed by one with the numpy twins of its compiled kernels
+(:mod:`drivable.sslg.kernels`), and the fastest runs of each are compared.  Everything runs with the
 process settings of ``drivable label`` (:func:`drivable.parallel.init_worker`:
 one OpenCV thread, freed memory kept by the allocator).
 """
@@ -26,6 +26,7 @@ import argparse  # noqa: E402
 import platform  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
@@ -81,40 +82,57 @@ def decode_times(refs, repeats: int) -> dict[str, float]:
     return out
 
 
-def stage_times(frames, modes, repeats: int) -> tuple[dict, dict]:
-    stage_rows: dict[str, dict[str, float]] = {}
-    totals: dict[str, tuple[float, float]] = {}
-    for mode in modes:
-        params = params_for_mode(mode)
-        for f in frames:  # warm-up (caches, imports)
-            generate_label(*f, params)
-        per_stage: dict[str, list[float]] = {}
-        total: list[float] = []
-        for _ in range(repeats):
-            for f in frames:
-                t = time.perf_counter()
-                result = generate_label(*f, params)
-                total.append((time.perf_counter() - t) * 1000)
-                for k, v in result.timings_ms.items():
-                    per_stage.setdefault(k, []).append(v)
-        for k, v in per_stage.items():
-            stage_rows.setdefault(k, {})[mode] = float(np.median(v))
-        totals[mode] = (float(np.median(total)), float(np.percentile(total, 90)))
-    return stage_rows, totals
-
-
-def numpy_kernel_totals(frames, modes, repeats: int) -> dict[str, float]:
-    """The generator's median ms per frame per mode with the numpy twins of the
-    compiled kernels (``DRIVABLE_NUMBA=0``), measured in this process."""
-    saved = dict(os.environ)
+@contextmanager
+def numpy_twins():
+    """The numpy twins of the compiled kernels inside the block (``DRIVABLE_NUMBA=0``)."""
+    saved = os.environ.get("DRIVABLE_NUMBA")
     os.environ["DRIVABLE_NUMBA"] = "0"
     kernels.numba_enabled.cache_clear()
     try:
-        return {m: t[0] for m, t in stage_times(frames, modes, repeats)[1].items()}
+        yield
     finally:
-        os.environ.clear()
-        os.environ.update(saved)
+        if saved is None:
+            del os.environ["DRIVABLE_NUMBA"]
+        else:
+            os.environ["DRIVABLE_NUMBA"] = saved
         kernels.numba_enabled.cache_clear()
+
+
+def _timed(frame, params) -> tuple[float, dict]:
+    t = time.perf_counter()
+    result = generate_label(*frame, params)
+    return (time.perf_counter() - t) * 1000, result.timings_ms
+
+
+def stage_times(frames, modes, repeats: int, twins: bool) -> tuple[dict, dict]:
+    """Per mode: the median ms of each stage, and totals: the median and 90th
+    percentile of all runs and the mean over the frames of each frame's fastest
+    run; with ``twins``, each run is followed by one with the numpy twins of the
+    kernels (the same frame, moments later: machine load shared alike), whose
+    fastest runs give ``numpy best``."""
+    stage_rows: dict[str, dict[str, float]] = {}
+    totals: dict[str, dict[str, float]] = {}
+    for mode in modes:
+        params = params_for_mode(mode)
+        for f in frames:  # warm-up (caches, imports, compiled kernels)
+            generate_label(*f, params)
+        per_stage: dict[str, list[float]] = {}
+        runs, best, best_twins = [], np.full(len(frames), np.inf), np.full(len(frames), np.inf)
+        for _ in range(repeats):
+            for i, f in enumerate(frames):
+                ms, stages = _timed(f, params)
+                runs.append(ms)
+                best[i] = min(best[i], ms)
+                for k, v in stages.items():
+                    per_stage.setdefault(k, []).append(v)
+                if twins:
+                    with numpy_twins():
+                        best_twins[i] = min(best_twins[i], _timed(f, params)[0])
+        for k, v in per_stage.items():
+            stage_rows.setdefault(k, {})[mode] = float(np.median(v))
+        totals[mode] = {"median": float(np.median(runs)), "p90": float(np.percentile(runs, 90)), "best": float(best.mean()),
+                        "numpy best": float(best_twins.mean())}
+    return stage_rows, totals
 
 
 def end_to_end_ms(refs, mode: str, workers: int, small: int = 8, large: int = 48) -> float:
@@ -152,19 +170,20 @@ def main() -> None:
         print(f"  {name:<32}{ms:>8.2f}")
     decode_ms = decode["drivable's readers (as used)"]
     print()
-    stage_rows, totals = stage_times(frames, args.modes, args.repeats)
+    stage_rows, totals = stage_times(frames, args.modes, args.repeats, twins=compiled)
     w = 16
     print(f"{'stage (ms/frame)':<22}" + "".join(f"{m:>{w}}" for m in args.modes))
     for stage, vals in stage_rows.items():
         print(f"{stage:<22}" + "".join(f"{vals.get(m, float('nan')):>{w}.2f}" for m in args.modes))
-    print(f"{'total, median':<22}" + "".join(f"{totals[m][0]:>{w}.2f}" for m in args.modes))
-    print(f"{'total, 90th pct':<22}" + "".join(f"{totals[m][1]:>{w}.2f}" for m in args.modes))
-    print(f"{'frames/s, one core':<22}" + "".join(f"{1000 / totals[m][0]:>{w}.1f}" for m in args.modes))
-    print(f"{'generator / decode':<22}" + "".join(f"{totals[m][0] / decode_ms:>{w}.2f}" for m in args.modes))
+    rows = [("total, median", "median"), ("total, 90th pct", "p90"), ("total, best per frame", "best")]
     if compiled:
-        slow = numpy_kernel_totals(frames, args.modes, args.repeats)
-        print(f"{'total, numpy kernels':<22}" + "".join(f"{slow[m]:>{w}.2f}" for m in args.modes))
-        print(f"{'numba speed-up':<22}" + "".join(f"{slow[m] / totals[m][0]:>{w}.2f}" for m in args.modes))
+        rows.append(("numpy kernels, best", "numpy best"))
+    for label, key in rows:
+        print(f"{label:<22}" + "".join(f"{totals[m][key]:>{w}.2f}" for m in args.modes))
+    if compiled:
+        print(f"{'numba speed-up (best)':<22}" + "".join(f"{totals[m]['numpy best'] / totals[m]['best']:>{w}.2f}" for m in args.modes))
+    print(f"{'frames/s, one core':<22}" + "".join(f"{1000 / totals[m]['median']:>{w}.1f}" for m in args.modes))
+    print(f"{'generator / decode':<22}" + "".join(f"{totals[m]['median'] / decode_ms:>{w}.2f}" for m in args.modes))
     print()
     print("end to end, decode + label + write, process start taken out (ms/frame):")
     print(f"{'workers':<22}" + "".join(f"{m:>{w}}" for m in args.modes))
