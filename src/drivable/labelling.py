@@ -198,9 +198,10 @@ def _run(args: tuple[FrameRef, LabelJob]) -> FrameOutcome:
 
 def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress: bool = True) -> list[FrameOutcome]:
     """Label ``refs`` with ``workers`` processes; outcomes in input order.  One
-    worker reads the next frames in a thread while it labels (the PNG decoder
-    and most of the label generator release the GIL), so its time approaches
-    the larger of decoding and labelling rather than their sum."""
+    worker decodes the next frames in ``READ_THREADS`` threads while it labels
+    (the PNG decoders and the compiled kernels release the GIL), so its time
+    approaches the larger of decoding and labelling, or their sum shared by the
+    cores, rather than their sum."""
     if workers > 1 and len(refs) > 1:
         if job.streamed:
             raise DatasetError("ground tracking and depth smoothing follow the frames in order, in one process: use one worker")
@@ -208,8 +209,13 @@ def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress
     return _label_prefetched(refs, job, progress)
 
 
-READ_AHEAD = 2
-"""Frames a single worker decodes ahead of the one it labels."""
+READ_THREADS = 2
+"""Threads a single worker decodes the next frames in: the PNG decoders release
+the GIL, and decoding a frame takes longer than labelling it, so two decode while
+the worker labels (on two cores: 31 ms of decoding and 16 of labelling a GMRPD
+frame share them)."""
+READ_AHEAD = 2 * READ_THREADS
+"""Frames a single worker has in decoding ahead of the one it labels."""
 
 
 def _read_frame(ref: FrameRef) -> tuple:
@@ -230,7 +236,7 @@ def _label_prefetched(refs: list[FrameRef], job: LabelJob, progress: bool) -> li
     outcomes: list[FrameOutcome] = []
     tracker = job.tracker()
     stop = stopped_as(lambda: f"labelling ({job.title}): stopped after {len(outcomes)} of {len(refs)} frames; {RESUME_HINT}")
-    with stop, ThreadPoolExecutor(1) as pool, tqdm(total=len(refs), desc=f"labelling ({job.title})", unit="frame", disable=not progress) as bar:
+    with stop, ThreadPoolExecutor(READ_THREADS) as pool, tqdm(total=len(refs), desc=f"labelling ({job.title})", unit="frame", disable=not progress) as bar:
         ahead = deque((r, pool.submit(_read_frame, r)) for r in refs[:READ_AHEAD])
         try:
             for k in range(len(refs)):
