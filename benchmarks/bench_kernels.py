@@ -1,5 +1,5 @@
 """Each compiled kernel of the label generator against its numpy twin, on the maps
-of a real frame (:mod:`drivable.sslg.kernels`), single-threaded.
+of a real frame (:mod:`drivable.kernels`), single-threaded.
 
     python benchmarks/bench_kernels.py [--data DIR] [--repeats 7]
 
@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 from drivable import generate_label, params_for_mode  # noqa: E402
 from drivable.dataset import example_data_dir, list_frames, read_depth, read_rgb  # noqa: E402
 from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E402
-from drivable.sslg import kernels  # noqa: E402
+from drivable import kernels  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
 from drivable.sslg.prepare import _lookup_tables  # noqa: E402
 

@@ -10,7 +10,7 @@ write) with 1 and N workers with process start taken out, and the ratios the
 throughput targets are stated in (generator / decode, one worker / decode, the
 speed-up of N workers).  Where numba is installed, every run of a frame is
 followed by one with the numpy twins of its compiled kernels
-(:mod:`drivable.sslg.kernels`), and the fastest runs of each are compared.  Everything runs with the
+(:mod:`drivable.kernels`), and the fastest runs of each are compared.  Everything runs with the
 process settings of ``drivable label`` (:func:`drivable.parallel.init_worker`:
 one OpenCV thread, freed memory kept by the allocator).
 """
@@ -37,7 +37,7 @@ from drivable.dataset import example_data_dir  # noqa: E402
 from drivable.dataset import list_frames, read_depth, read_rgb  # noqa: E402
 from drivable.labelling import LabelJob, label_frames  # noqa: E402
 from drivable.parallel import init_worker  # noqa: E402
-from drivable.sslg import kernels  # noqa: E402
+from drivable import kernels  # noqa: E402
 
 
 def cpu_name() -> str:

@@ -44,8 +44,8 @@ def _within(mod: str, *prefixes: str) -> bool:
 
 
 @pytest.mark.parametrize("name", sorted(m for m in MODULES if _within(m, "drivable.sslg")))
-def test_the_label_generator_imports_only_labels_masks_and_geometry(name):
-    allowed = ("drivable.sslg", "drivable.labels", "drivable.masks", "drivable.geometry")
+def test_the_label_generator_imports_only_labels_masks_geometry_and_kernels(name):
+    allowed = ("drivable.sslg", "drivable.labels", "drivable.masks", "drivable.geometry", "drivable.kernels")
     bad = [m for m in _imports(MODULES[name]) if not _within(m, *allowed)]
     assert not bad, f"{name} imports {bad}"
     source = MODULES[name].read_text()
@@ -67,9 +67,10 @@ def test_only_the_cli_and_the_demo_import_the_networks(name):
     assert not bad, f"{name} imports {bad}"
 
 
-@pytest.mark.parametrize("name", ["drivable.labels", "drivable.masks", "drivable.geometry"])
-def test_the_foundations_import_nothing_of_the_project(name):
-    assert not _imports(MODULES[name]), name
+@pytest.mark.parametrize("name", ["drivable.labels", "drivable.masks", "drivable.geometry", "drivable.kernels"])
+def test_the_foundations_import_nothing_of_the_project_but_the_kernels(name):
+    allowed = ("drivable.kernels",) if name == "drivable.masks" else ()
+    assert not [m for m in _imports(MODULES[name]) if not _within(m, *allowed)], name
 
 
 def test_no_function_is_longer_than_60_lines():

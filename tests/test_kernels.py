@@ -8,7 +8,7 @@ import pytest
 
 from drivable import generate_label, params_for_mode
 from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera
-from drivable.sslg import kernels
+from drivable import kernels
 from drivable.sslg.prepare import _lookup_tables, prepare_frame
 
 numba = pytest.importorskip("numba", reason="the compiled kernels need numba (pip install 'drivable[fast]')")

@@ -52,7 +52,7 @@ def sslg_engine(camera: CameraModel, geometry: FrameGeometry, mode: str = "defau
     (:func:`~drivable.sslg.tracking.stream_tracker`)."""
     from .parallel import keep_freed_memory
     from .sslg import generate_label_in_stream, params_for_mode
-    from .sslg.kernels import warm_up
+    from .kernels import warm_up
     from .sslg.tracking import stream_tracker
 
     keep_freed_memory()

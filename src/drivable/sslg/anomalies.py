@@ -10,7 +10,7 @@ import numpy as np
 from ..geometry import CameraModel
 from ..labels import ANOMALY_HEIGHT_MM, LARGE_ANOMALY_HEIGHT_MM, height_category
 from ..masks import bounding_slices, check_mask, components_with_stats
-from .kernels import median
+from ..kernels import median
 
 __all__ = ["describe_anomalies"]
 

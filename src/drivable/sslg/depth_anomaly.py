@@ -15,7 +15,7 @@ import numpy as np
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, fill_holes, touching_counts
 from . import matlab_compat as mc
-from .kernels import clipped_inside, closure_and_reach
+from ..kernels import clipped_inside, closure_and_reach
 
 __all__ = ["hole_components", "enclosed_holes", "depth_anomaly_map", "plane_anomaly_region", "height_evidence"]
 

@@ -10,7 +10,7 @@ import numpy as np
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import check_map
 from . import matlab_compat as mc
-from .kernels import ground_within
+from ..kernels import ground_within
 from .lines import VDisparityLine
 
 __all__ = ["band_mask", "drivable_from_line", "drivable_from_plane", "anomaly_lines_mask"]

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..geometry import CameraModel, FrameGeometry
 from ..masks import check_map
-from .kernels import robust_plane_fit
+from ..kernels import robust_plane_fit
 from .lines import VDisparityLine
 
 __all__ = [

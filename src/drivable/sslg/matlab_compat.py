@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from .kernels import hough_votes
+from ..kernels import hough_votes
 
 __all__ = [
     "round_half_away",

@@ -22,7 +22,7 @@ from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, 
 from .depth_smoothing import DepthSmoother
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line, drivable_from_plane
 from .fusion import final_label, fuse_anomaly_maps
-from .kernels import ground_and_height
+from ..kernels import ground_and_height
 from .ground import (
     FIT_STRIDE, PROFILE_MIN_PIXELS, GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
     trusted_min_disparity,
@@ -255,7 +255,7 @@ def _ground_profile_lift(disparity: np.ndarray, plane: GroundPlane, fb: float, d
     that raises the plane's ``d_g`` to the bent ground's, with ``P(Z)`` the
     slope-limited profile of :func:`~drivable.sslg.ground.ground_profile` (taken
     on every ``PROFILE_STEP``-th pixel per axis); None where the ground does not bend.  The heights
-    above the bent ground (:func:`~drivable.sslg.kernels.ground_and_height`) are
+    above the bent ground (:func:`~drivable.kernels.ground_and_height`) are
     the plane's minus ``P(Z)``, and the trusted range and the holes are judged on
     it too.  A function of the pixel's disparity alone, looked up (no division
     per pixel)."""

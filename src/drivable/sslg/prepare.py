@@ -12,7 +12,7 @@ import numpy as np
 
 from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeometry, check_rgbd, disparity_camera
 from . import matlab_compat as mc
-from .kernels import lookup_depth
+from ..kernels import lookup_depth
 from .params import DEFAULT, SSLGParams
 
 __all__ = ["PreparedFrame", "prepare_frame"]

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..masks import check_map, check_mask
 from . import matlab_compat as mc
-from .kernels import clipped_inside
+from ..kernels import clipped_inside
 
 __all__ = ["lab_image", "gaussian_kernel_1d", "rgb_anomaly_original", "rgb_anomaly_map", "rgb_anomaly_final"]
 

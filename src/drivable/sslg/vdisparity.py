@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from ..masks import check_map
-from .kernels import row_histograms
+from ..kernels import row_histograms
 
 __all__ = ["vdisparity_map", "steerable_responses", "filter_vdisparity"]
 
