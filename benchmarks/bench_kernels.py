@@ -64,7 +64,14 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "ground_within": (kernels._ground_within_loop, kernels._ground_within_numpy, h, ground, a50, dmin),
         "closure_and_reach": (kernels._closure_and_reach_loop, kernels._closure_and_reach_numpy,
                               res.drivable, d, ground, h, dmin, a50),
+        "label_lookup": (kernels._label_lookup_loop, kernels._label_lookup_numpy, *components_and_table(res.drivable)),
     }
+
+
+def components_and_table(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every other 8-connected component of what is not ``mask``, as a table, and the labels."""
+    n, labels = cv2.connectedComponents((~mask).view(np.uint8), connectivity=8)
+    return np.arange(n) % 2 == 1, labels
 
 
 def same(a, b) -> bool:

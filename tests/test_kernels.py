@@ -213,3 +213,19 @@ def test_the_plane_fit_refuses_points_that_are_not_finite(use_numba):
         use_numba(on)
         with pytest.raises(ValueError, match="finite"):
             kernels.robust_plane_fit(u, u % 4, np.where(u > 10, np.nan, u))
+
+
+def test_label_lookup_is_the_same_in_numba_and_numpy_and_refuses_labels_beyond_its_table(use_numba):
+    import cv2
+
+    mask = np.random.default_rng(11).random((60, 80)) < 0.4
+    n, labels = cv2.connectedComponents(mask.view(np.uint8), connectivity=8)
+    table = np.random.default_rng(12).random(n) < 0.5
+    (a, bad_a), (b, bad_b) = both(kernels._label_lookup_loop, kernels._label_lookup_numpy, table, labels)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, table[labels])
+    assert bad_a == bad_b == 0
+    for on in (True, False):
+        use_numba(on)
+        with pytest.raises(ValueError, match="outside the table"):
+            kernels.label_lookup(table[:-1], labels)

@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup"]
 
 
 @functools.cache
@@ -87,6 +87,7 @@ def warm_up() -> None:
     clipped_inside(image, mask, 0.02, 0.5)
     ground_within(image, image, 50.0, 8.0)
     closure_and_reach(mask, image, image, image, 8.0, 50.0)
+    label_lookup(np.zeros(2, bool), np.zeros((4, 4), np.int32))
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -489,3 +490,42 @@ def closure_and_reach(drivable: np.ndarray, disparity: np.ndarray, ground: np.nd
     return _run(_closure_and_reach_loop, _closure_and_reach_numpy, drivable, disparity, ground, height,
                 np.float32(min_ground), np.float32(anomaly_height))
 
+
+
+# --- a mask from a table of labels ----------------------------------------------------------------
+
+
+def _label_lookup_loop(table, labels):
+    h, w = labels.shape
+    out = np.empty((h, w), np.bool_)
+    size = table.size
+    bad = 0
+    for i in range(h):
+        for j in range(w):
+            k = labels[i, j]
+            if 0 <= k < size:
+                out[i, j] = table[k]
+            else:
+                bad += 1
+    return out, bad
+
+
+def _label_lookup_numpy(table, labels):
+    if labels.size and (labels.min() < 0 or labels.max() >= table.size):
+        return np.zeros(labels.shape, bool), 1
+    return np.take(table, labels), 0
+
+
+def label_lookup(table: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """``table[labels]``: the mask of the labelled components a boolean ``table``
+    (one entry per label) selects, from an int32 label image.
+
+    >>> label_lookup(np.array([False, True, False]), np.array([[0, 1, 2, 1]], np.int32)).tolist()
+    [[False, True, False, True]]
+    """
+    table = np.ascontiguousarray(table, dtype=bool)
+    labels = np.ascontiguousarray(labels, dtype=np.int32)
+    out, bad = _run(_label_lookup_loop, _label_lookup_numpy, table, labels)
+    if bad:
+        raise ValueError(f"label_lookup: labels outside the table of {table.size}")
+    return out

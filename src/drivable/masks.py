@@ -16,6 +16,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .kernels import label_lookup
+
 __all__ = ["check_mask", "check_map", "bounding_slices", "fill_holes", "hysteresis", "touching_counts", "components_with_stats"]
 
 
@@ -96,7 +98,7 @@ def hysteresis(weak: np.ndarray, strong: np.ndarray) -> np.ndarray:
     n, comp = cv2.connectedComponents(w.view(np.uint8), connectivity=8)
     keep = np.bincount(comp[strong[roi] & w], minlength=n) > 0
     keep[0] = False
-    out[roi] = keep[comp]
+    out[roi] = label_lookup(keep, comp)
     return out
 
 

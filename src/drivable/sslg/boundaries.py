@@ -29,6 +29,7 @@ import numpy as np
 from ..geometry import CameraModel, FrameGeometry
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, components_with_stats, touching_counts
+from ..kernels import label_lookup
 from .ground import GroundPlane
 
 __all__ = ["MAX_OBJECT_FOOTPRINT_MM", "raised_structures", "drop_boundary_anomalies"]
@@ -288,7 +289,7 @@ def _outside_view(disparity: np.ndarray) -> np.ndarray:
     for edge in (lab[0], lab[-1], lab[:, 0], lab[:, -1]):
         on_border[edge] = True
     on_border[0] = False
-    return on_border[lab]
+    return label_lookup(on_border, lab)
 
 
 def _component_masks(comp: np.ndarray, stats: np.ndarray, keep: np.ndarray) -> np.ndarray:
@@ -313,7 +314,8 @@ def drop_boundary_anomalies(anomaly: np.ndarray, boundary: np.ndarray) -> np.nda
     n, comp = cv2.connectedComponents(a.view(np.uint8), connectivity=8)
     on_boundary, around = touching_counts(comp, n, boundary[roi], np.ones(a.shape, bool))
     belongs = on_boundary >= MIN_BOUNDARY_CONTACT * np.maximum(around, 1)
-    belongs[0] = False
+    stays = ~belongs
+    stays[0] = False  # (what is not an anomaly)
     out = anomaly.copy()
-    out[roi] = a & ~belongs[comp]
+    out[roi] = label_lookup(stays, comp)
     return out

@@ -15,7 +15,7 @@ import numpy as np
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, fill_holes, touching_counts
 from . import matlab_compat as mc
-from ..kernels import clipped_inside, closure_and_reach
+from ..kernels import clipped_inside, closure_and_reach, label_lookup
 
 __all__ = ["hole_components", "enclosed_holes", "depth_anomaly_map", "plane_anomaly_region", "height_evidence"]
 
@@ -47,7 +47,7 @@ def hole_components(drivable: np.ndarray, *, min_size: float = 25.0, max_size: f
         labels[c[:, 0, 1], c[:, 0, 0]] = k
     sizes = mc.bwarea_by_label(labels, len(outer))[1:]
     keep = np.r_[False, (sizes > min_size) & (sizes < max_size)]
-    return fill_holes(keep[labels])
+    return fill_holes(label_lookup(keep, labels))
 
 
 def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None, *, min_contact: float = 1.0) -> np.ndarray:
@@ -81,7 +81,7 @@ def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None, *, m
     if not kept[1:].all():
         kept[0] = False
         holes = holes.copy()
-        holes[roi] = kept[comp]  # (one lookup per pixel: what is not a hole is component 0)
+        holes[roi] = label_lookup(kept, comp)  # (what is not a hole is component 0)
     return holes
 
 
