@@ -364,7 +364,9 @@ def medfilt2_binary(mask: np.ndarray, size: int = 5) -> np.ndarray:
     small = size * size <= 255  # (the count fits in 8 bits: four times less to add up than in float)
     src = np.ascontiguousarray(mask, bool).view(np.uint8) if small else mask.astype(np.float32)
     count = cv2.boxFilter(src, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    return count > (size * size) / 2.0
+    # (a whole count exceeds half the window where it exceeds its whole part: an integer
+    # comparison, ten times faster than one of uint8 counts with a float)
+    return count > (size * size) // 2 if small else count > (size * size) / 2.0
 
 
 _SRGB_LINEAR_LUT = np.where(
