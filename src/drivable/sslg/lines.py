@@ -232,7 +232,7 @@ def _houghpeaks(H: np.ndarray, n_peaks: int, threshold_ratio: float = HOUGHPEAKS
     peak searches no further)."""
     nh = np.maximum(2 * np.ceil(np.array(H.shape) / HOUGHPEAKS_NHOOD_FRACTION / 2) + 1, 1).astype(int)
     hr, ht = nh // 2
-    Hn = np.array(H, np.float64, order="F")  # (column-major: houghpeak reads it in that order without a copy)
+    Hn = np.array(H, order="F")  # (a copy to suppress in, column-major: houghpeak reads it in that order)
     thresh = threshold_ratio * H.max()
     found = 0
     n_theta = H.shape[1]
