@@ -348,7 +348,7 @@ def robust_plane_fit(
 
 def _hough_votes_loop(x, y, cos_t, sin_t, rho0, n_rho):
     n_theta = cos_t.size
-    votes = np.zeros((n_theta, n_rho), np.int64)  # (by angle: what houghpeaks reads in MATLAB's column order)
+    votes = np.zeros((n_theta, n_rho), np.int32)  # (by angle: what houghpeaks reads in MATLAB's column order)
     for i in range(x.size):
         for t in range(n_theta):
             r = x[i] * cos_t[t] + y[i] * sin_t[t] - rho0
@@ -364,14 +364,14 @@ def _hough_votes_numpy(x, y, cos_t, sin_t, rho0, n_rho):
     np.floor(rounded, out=rounded)
     np.copysign(rounded, r, out=rounded)
     flat = rounded.astype(np.int64) + n_rho * np.arange(cos_t.size)[None, :]
-    return np.bincount(flat.ravel(), minlength=n_rho * cos_t.size).reshape(cos_t.size, n_rho).T
+    return np.bincount(flat.ravel(), minlength=n_rho * cos_t.size).astype(np.int32).reshape(cos_t.size, n_rho).T
 
 
 def hough_votes(x: np.ndarray, y: np.ndarray, theta_rad: np.ndarray, rho0: float, n_rho: int) -> np.ndarray:
     """The Hough accumulator ``H[rho index, theta index]`` of the points ``(x, y)``:
     each point votes, at every angle, for the cell ``round(x cos t + y sin t - rho0)``
-    (MATLAB's round, float64); every cell must lie in ``[0, n_rho)``.  Column-major
-    (Fortran order), as MATLAB keeps it and ``houghpeaks`` reads it.
+    (MATLAB's round, float64); every cell must lie in ``[0, n_rho)``.  int32,
+    column-major (Fortran order), as MATLAB keeps it and ``houghpeaks`` reads it.
 
     >>> hough_votes(np.array([0.0, 1.0]), np.array([1.0, 1.0]), np.array([0.0, np.pi / 2]), -2.0, 5).T.tolist()
     [[0, 0, 1, 1, 0], [0, 0, 0, 2, 0]]

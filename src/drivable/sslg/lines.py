@@ -232,7 +232,7 @@ def _houghpeaks(H: np.ndarray, n_peaks: int, threshold_ratio: float = HOUGHPEAKS
     peak searches no further)."""
     nh = np.maximum(2 * np.ceil(np.array(H.shape) / HOUGHPEAKS_NHOOD_FRACTION / 2) + 1, 1).astype(int)
     hr, ht = nh // 2
-    Hn = np.array(H, order="F")  # (a copy to suppress in, column-major: houghpeak reads it in that order)
+    Hn = H  # (copied to suppress in only when a second peak is asked for: most readers stop at the first)
     thresh = threshold_ratio * H.max()
     found = 0
     n_theta = H.shape[1]
@@ -242,6 +242,8 @@ def _houghpeaks(H: np.ndarray, n_peaks: int, threshold_ratio: float = HOUGHPEAKS
             break
         yield p
         found += 1
+        if Hn is H:
+            Hn = np.array(H, order="F")  # (column-major: houghpeak reads it in that order)
         r0, r1 = max(p[0] - hr, 0), min(p[0] + hr, H.shape[0] - 1)
         Hn[r0 : r1 + 1, max(p[1] - ht, 0) : min(p[1] + ht, n_theta - 1) + 1] = 0
         # theta wraps: cells across -90/90 are antisymmetric in rho
