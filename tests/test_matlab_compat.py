@@ -98,3 +98,15 @@ def test_rgb2lab_known_colours():
     np.testing.assert_allclose(lab[0, 0], [100, 0, 0], atol=0.05)
     np.testing.assert_allclose(lab[0, 1], [0, 0, 0], atol=1e-6)
     np.testing.assert_allclose(lab[0, 2], [53.24, 80.09, 67.20], atol=0.05)
+
+
+def test_imresize_resizes_the_channels_of_a_colour_image_at_once_as_one_by_one():
+    """The interleaved column pass sums each output's taps as the pass of one plane does."""
+    rng = np.random.default_rng(0)
+    for shape, out in (((101, 203, 3), (40, 60)), ((97, 55, 3), (60, 20)), ((48, 64, 3), (96, 128))):
+        img = rng.integers(0, 256, shape).astype(np.uint8)
+        together = mc.imresize_bicubic(img, out)
+        assert together.flags.c_contiguous
+        for c in range(3):
+            plane = mc.imresize_bicubic(img[..., c], out)  # (2-D: its own transposed pass, in uint8 rounding too)
+            np.testing.assert_array_equal(together[..., c], plane)

@@ -129,26 +129,35 @@ def _as_output(a: np.ndarray, is_u8: bool) -> np.ndarray:
     """After the last pass: uint8 input rounded half up and saturated (``floor(a + 0.5)``
     is the truncation of ``a + 0.5`` once that is clipped to 0..255)."""
     if not is_u8:
-        return a
+        return np.ascontiguousarray(a)
     np.add(a, np.float32(0.5), out=a)
     np.clip(a, 0, 255, out=a)
-    return a.astype(np.uint8)
+    return a.astype(np.uint8, order="C")
+
+
+@lru_cache(maxsize=16)
+def _interleaved_matrix(in_len: int, out_len: int, channels: int, dtype: str) -> sp.csr_matrix:
+    """The resize along the columns of an image whose ``channels`` are interleaved
+    (``H x W*channels``): ``kron(M, I)``, each output's taps in ``M``'s order, its
+    stored zeros kept (as :func:`_resize_matrix`'s)."""
+    m = _resize_matrix(in_len, out_len).astype(dtype)
+    k = sp.kron(m, sp.identity(channels, dtype=dtype, format="csr"), format="csr")
+    k.sort_indices()
+    assert k.nnz == m.nnz * channels
+    return k
 
 
 def _resize_axis1(a: np.ndarray, out_len: int) -> np.ndarray:
-    """The resize along the columns: a colour image channel by channel, each a
-    sparse product with the transposed plane (no copy of the whole image to swap
-    its axes)."""
+    """The resize along the columns: one sparse product of the image's rows with
+    the interleaved matrix, every channel at once (the same sums, in the same
+    order, as channel by channel); the result is a strided view (``_as_output``
+    makes it contiguous)."""
     if a.ndim == 2:  # (one plane: swapping its axes is as cheap)
         return np.ascontiguousarray(_resize_axis0(np.ascontiguousarray(a.T), out_len).T)
-    m = _resize_matrix(a.shape[1], out_len)
-    if a.dtype == np.float32:
-        m = m.astype(np.float32)
-    out = np.empty((a.shape[0], out_len) + a.shape[2:], a.dtype)
+    k = _interleaved_matrix(a.shape[1], out_len, a.shape[2], a.dtype.str)
     with np.errstate(invalid="ignore", over="ignore"):
-        for c in range(a.shape[2]):
-            out[..., c] = np.asarray(m @ a[..., c].T).T
-    return out
+        out = np.ascontiguousarray(a).reshape(a.shape[0], -1) @ k.T
+    return np.asarray(out).reshape(a.shape[0], out_len, a.shape[2])
 
 
 # --------------------------------------------------------------------------- Canny
