@@ -65,6 +65,8 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "closure_and_reach": (kernels._closure_and_reach_loop, kernels._closure_and_reach_numpy,
                               res.drivable, d, ground, h, dmin, a50),
         "label_lookup": (kernels._label_lookup_loop, kernels._label_lookup_numpy, *components_and_table(res.drivable)),
+        "rounded_disparity": (kernels._rounded_disparity_loop, kernels._rounded_disparity_numpy,
+                              np.where(np.isfinite(d), d, np.inf).astype(np.float64)),
     }
 
 

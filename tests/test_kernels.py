@@ -229,3 +229,16 @@ def test_label_lookup_is_the_same_in_numba_and_numpy_and_refuses_labels_beyond_i
         use_numba(on)
         with pytest.raises(ValueError, match="outside the table"):
             kernels.label_lookup(table[:-1], labels)
+
+
+def test_rounded_disparity_is_the_same_in_numba_and_numpy():
+    rng = np.random.default_rng(14)
+    d = rng.normal(20, 15, (50, 70))
+    d[rng.random(d.shape) < 0.05] = np.inf
+    d[rng.random(d.shape) < 0.05] = -np.inf
+    d[rng.random(d.shape) < 0.05] = np.nan
+    d[0, :6] = [0.5, -0.5, 1.5, 2.4999999, -1e-9, 0.0]
+    (f1, r1), (f2, r2) = both(kernels._rounded_disparity_loop, kernels._rounded_disparity_numpy, d)
+    np.testing.assert_array_equal(f1, f2)
+    np.testing.assert_array_equal(r1, r2)
+    assert r1[0, :6].tolist() == [1, -1, 2, 2, 0, 0] and np.isnan(f1[0, [1, 4, 5]]).all()

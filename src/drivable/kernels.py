@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity"]
 
 
 @functools.cache
@@ -88,6 +88,7 @@ def warm_up() -> None:
     ground_within(image, image, 50.0, 8.0)
     closure_and_reach(mask, image, image, image, 8.0, 50.0)
     label_lookup(np.zeros(2, bool), np.zeros((4, 4), np.int32))
+    rounded_disparity(np.ones((4, 4)))
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -530,3 +531,48 @@ def label_lookup(table: np.ndarray, labels: np.ndarray) -> np.ndarray:
     if bad:
         raise ValueError(f"label_lookup: labels outside the table of {table.size}")
     return out
+
+
+# --- the MATLAB demo's disparity, rounded --------------------------------------------------------
+
+
+def _rounded_disparity_loop(d):
+    h, w = d.shape
+    disparity = np.empty((h, w), np.float32)
+    rounded = np.empty((h, w), np.int32)
+    for i in range(h):
+        for j in range(w):
+            x = d[i, j]
+            if np.isinf(x):
+                x = 0.0
+            if np.isnan(x):
+                rounded[i, j] = -1
+            else:
+                rounded[i, j] = np.int32(np.copysign(np.floor(abs(x) + 0.5), x))
+            disparity[i, j] = np.float32(x) if x > 0 else np.float32(np.nan)
+    return disparity, rounded
+
+
+def _rounded_disparity_numpy(d):
+    d = d.copy()
+    d[np.isinf(d)] = 0.0
+    rounded = np.abs(d)
+    rounded += 0.5
+    np.floor(rounded, out=rounded)
+    np.copysign(rounded, d, out=rounded)
+    rounded[np.isnan(d)] = -1
+    disparity = d.astype(np.float32)
+    with np.errstate(invalid="ignore"):
+        disparity[~(d > 0)] = np.nan  # (NaN is not > 0 either)
+    return disparity, rounded.astype(np.int32)
+
+
+def rounded_disparity(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The MATLAB demo's float64 disparity as the label generator keeps it: float32,
+    NaN where it is not positive; and rounded (MATLAB's round, halves away from 0)
+    to int32, -1 where NaN.  Infinite disparities count as 0 (the demo's quirk).
+
+    >>> rounded_disparity(np.array([[2.5, -0.7, np.inf, np.nan]]))
+    (array([[2.5, nan, nan, nan]], dtype=float32), array([[ 3, -1,  0, -1]], dtype=int32))
+    """
+    return _run(_rounded_disparity_loop, _rounded_disparity_numpy, np.ascontiguousarray(d, dtype=np.float64))

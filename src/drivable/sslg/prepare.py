@@ -12,7 +12,7 @@ import numpy as np
 
 from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeometry, check_rgbd, disparity_camera
 from . import matlab_compat as mc
-from ..kernels import lookup_depth
+from ..kernels import lookup_depth, rounded_disparity
 from .params import DEFAULT, SSLGParams
 
 __all__ = ["PreparedFrame", "prepare_frame"]
@@ -89,13 +89,7 @@ def _prepare_matlab(rgb: np.ndarray, depth: np.ndarray, valid: np.ndarray, camer
     else:
         with np.errstate(divide="ignore"):
             disp_full = np.where(valid, camera.fb / depth.astype(np.float64), np.inf)
-    d = mc.imresize_bicubic(disp_full, out_shape)
-    d[np.isinf(d)] = 0.0  # the demo's quirk: -inf/inf -> disparity 0, NaN stays
-    rounded = mc.round_half_away(d)
-    rounded[np.isnan(d)] = -1
-    d_int = rounded.astype(np.int32)
-    disparity = d.astype(np.float32)
-    disparity[~(d > 0)] = np.nan  # (NaN is not > 0 either)
+    disparity, d_int = rounded_disparity(mc.imresize_bicubic(disp_full, out_shape))  # (the demo's quirk: -inf/inf -> 0)
     return PreparedFrame(rgb_p, disparity, d_int)
 
 
