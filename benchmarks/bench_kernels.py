@@ -28,6 +28,7 @@ from drivable.dataset import example_data_dir, list_frames, read_depth, read_rgb
 from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E402
 from drivable import kernels  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
+from drivable.sslg.matlab_compat import _BWAREA_LUT  # noqa: E402
 from drivable.sslg.prepare import _lookup_tables  # noqa: E402
 
 
@@ -67,7 +68,18 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "label_lookup": (kernels._label_lookup_loop, kernels._label_lookup_numpy, *components_and_table(res.drivable)),
         "rounded_disparity": (kernels._rounded_disparity_loop, kernels._rounded_disparity_numpy,
                               np.where(np.isfinite(d), d, np.inf).astype(np.float64)),
+        "window_sums": (kernels._window_sums_loop, kernels._window_sums_numpy, *outer_boundaries(res.drivable), _BWAREA_LUT),
     }
+
+
+def outer_boundaries(drivable: np.ndarray) -> tuple[np.ndarray, int]:
+    """The outer boundary of every region that is not drivable, labelled (what reference mode measures by bwarea)."""
+    contours, hierarchy = cv2.findContours((~drivable).view(np.uint8), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    labels = np.zeros(drivable.shape, np.int32)
+    outer = [c for c, h in zip(contours, hierarchy[0]) if h[3] == -1]
+    for k, c in enumerate(outer, start=1):
+        labels[c[:, 0, 1], c[:, 0, 0]] = k
+    return labels, len(outer)
 
 
 def components_and_table(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

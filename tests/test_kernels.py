@@ -242,3 +242,18 @@ def test_rounded_disparity_is_the_same_in_numba_and_numpy():
     np.testing.assert_array_equal(f1, f2)
     np.testing.assert_array_equal(r1, r2)
     assert r1[0, :6].tolist() == [1, -1, 2, 2, 0, 0] and np.isnan(f1[0, [1, 4, 5]]).all()
+
+
+def test_window_sums_are_the_same_in_numba_and_numpy_and_measure_bwarea():
+    import cv2
+
+    from drivable.sslg import matlab_compat as mc
+
+    mask = np.random.default_rng(15).random((40, 50)) < 0.3
+    n, labels = cv2.connectedComponents(mask.view(np.uint8), connectivity=4)
+    labels[labels % 2 == 0] = 0  # (sets that may touch diagonally: the largest label owns a shared window)
+    a, b = both(kernels._window_sums_loop, kernels._window_sums_numpy, labels, n - 1, mc._BWAREA_LUT)
+    np.testing.assert_array_equal(a, b)
+    square = np.zeros((10, 10), np.int32)
+    square[2:6, 3:7] = 1
+    assert kernels.window_sums(square, 1, mc._BWAREA_LUT)[1] == 16.0  # (bwarea of a 4x4 square)

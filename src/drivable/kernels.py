@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums"]
 
 
 @functools.cache
@@ -89,6 +89,7 @@ def warm_up() -> None:
     closure_and_reach(mask, image, image, image, 8.0, 50.0)
     label_lookup(np.zeros(2, bool), np.zeros((4, 4), np.int32))
     rounded_disparity(np.ones((4, 4)))
+    window_sums(np.zeros((4, 4), np.int32), 1, np.zeros(16))
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -576,3 +577,47 @@ def rounded_disparity(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     (array([[2.5, nan, nan, nan]], dtype=float32), array([[ 3, -1,  0, -1]], dtype=int32))
     """
     return _run(_rounded_disparity_loop, _rounded_disparity_numpy, np.ascontiguousarray(d, dtype=np.float64))
+
+
+# --- per-label sums over 2x2 windows (MATLAB's bwarea) ---------------------------------------------
+
+
+def _window_sums_loop(labels, n_labels, weights):
+    h, w = labels.shape
+    out = np.zeros(n_labels + 1)
+    for i in range(-1, h):  # (the windows of the image padded by one zero pixel all round)
+        for j in range(-1, w):
+            tl = labels[i, j] if i >= 0 and j >= 0 else 0
+            tr = labels[i, j + 1] if i >= 0 and j + 1 < w else 0
+            bl = labels[i + 1, j] if i + 1 < h and j >= 0 else 0
+            br = labels[i + 1, j + 1] if i + 1 < h and j + 1 < w else 0
+            pattern = (tl > 0) + 2 * (tr > 0) + 4 * (bl > 0) + 8 * (br > 0)
+            if pattern > 0:
+                out[max(max(tl, tr), max(bl, br))] += weights[pattern]
+    return out
+
+
+def _window_sums_numpy(labels, n_labels, weights):
+    p = np.pad(labels, 1)
+    tl, tr, bl, br = p[:-1, :-1], p[:-1, 1:], p[1:, :-1], p[1:, 1:]
+    pattern = (tl > 0).astype(np.int64) + 2 * (tr > 0) + 4 * (bl > 0) + 8 * (br > 0)
+    owner = np.maximum(np.maximum(tl, tr), np.maximum(bl, br))
+    nz = pattern > 0
+    return np.bincount(owner[nz].ravel(), weights=weights[pattern[nz]].ravel(), minlength=n_labels + 1)
+
+
+def window_sums(labels: np.ndarray, n_labels: int, weights: np.ndarray) -> np.ndarray:
+    """For every label 0..n_labels, the sum of ``weights[pattern]`` over the 2x2
+    windows of the zero-padded label image that it owns (the largest label of the
+    window), ``pattern`` the window's occupied corners (bits: top-left 1, top-right
+    2, bottom-left 4, bottom-right 8); windows without any label count for none.
+    Summed in the windows' row-major order (as ``np.bincount`` does).
+
+    >>> window_sums(np.array([[1]], np.int32), 1, np.arange(16.0)).tolist()
+    [0.0, 15.0]
+    """
+    labels = np.ascontiguousarray(labels, dtype=np.int32)
+    weights = np.ascontiguousarray(weights, dtype=np.float64)
+    if weights.shape != (16,) or (labels.size and (labels.min() < 0 or labels.max() > n_labels)):
+        raise ValueError("window_sums: 16 weights and labels 0..n_labels")
+    return _run(_window_sums_loop, _window_sums_numpy, labels, int(n_labels), weights)

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from ..kernels import hough_votes
+from ..kernels import hough_votes, window_sums
 
 __all__ = [
     "round_half_away",
@@ -347,12 +347,7 @@ def bwarea_by_label(labels: np.ndarray, n_labels: int) -> np.ndarray:
     ``labels`` holds 0 for background and 1..n_labels for disjoint sets that are
     never 8-adjacent to each other (so every 2x2 window sees at most one set).
     """
-    p = np.pad(labels, 1)
-    tl, tr, bl, br = p[:-1, :-1], p[:-1, 1:], p[1:, :-1], p[1:, 1:]
-    pattern = (tl > 0).astype(np.int64) + 2 * (tr > 0) + 4 * (bl > 0) + 8 * (br > 0)
-    owner = np.maximum(np.maximum(tl, tr), np.maximum(bl, br))
-    nz = pattern > 0
-    return np.bincount(owner[nz].ravel(), weights=_BWAREA_LUT[pattern[nz]].ravel(), minlength=n_labels + 1)
+    return window_sums(labels, n_labels, _BWAREA_LUT)
 
 
 # --------------------------------------------------------------------------- misc
