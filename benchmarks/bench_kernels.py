@@ -28,7 +28,7 @@ from drivable.dataset import example_data_dir, list_frames, read_depth, read_rgb
 from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E402
 from drivable import kernels  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
-from drivable.sslg.matlab_compat import _BWAREA_LUT  # noqa: E402
+from drivable.sslg.matlab_compat import _BWAREA_LUT, _resize_axis0  # noqa: E402
 from drivable.sslg.prepare import _lookup_tables  # noqa: E402
 
 
@@ -51,6 +51,7 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
     theta = np.deg2rad(np.arange(-90.0, 90.0))
     q = int(np.ceil(np.hypot(*bw.shape)))
     a50, dmin = np.float32(50.0), np.float32(8.0)
+    crop_rows = _resize_axis0(GMRPD_GEOMETRY.crop(rgb).astype(np.float32), GMRPD_GEOMETRY.proc_height)  # (reference mode's colour resize)
     return {
         "ground_and_height": (kernels._ground_and_height_loop, kernels._ground_and_height_numpy,
                               d, along, down, np.linspace(0, 0.2, 4000).astype(np.float32), np.float32(50.0), np.float32(800.0)),
@@ -69,6 +70,7 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "rounded_disparity": (kernels._rounded_disparity_loop, kernels._rounded_disparity_numpy,
                               np.where(np.isfinite(d), d, np.inf).astype(np.float64)),
         "window_sums": (kernels._window_sums_loop, kernels._window_sums_numpy, *outer_boundaries(res.drivable), _BWAREA_LUT),
+        "round_half_up_u8": (kernels._round_half_up_u8_loop, kernels._round_half_up_u8_numpy, crop_rows),
     }
 
 

@@ -257,3 +257,10 @@ def test_window_sums_are_the_same_in_numba_and_numpy_and_measure_bwarea():
     square = np.zeros((10, 10), np.int32)
     square[2:6, 3:7] = 1
     assert kernels.window_sums(square, 1, mc._BWAREA_LUT)[1] == 16.0  # (bwarea of a 4x4 square)
+
+
+def test_the_uint8_rounding_is_the_same_in_numba_and_numpy():
+    a = (np.random.default_rng(16).random((30, 40, 3)) * 300 - 20).astype(np.float32)
+    a[0, 0, :] = [0.5, 1.5, 254.5]
+    np.testing.assert_array_equal(kernels._compiled(kernels._round_half_up_u8_loop)(a.copy()), kernels._round_half_up_u8_numpy(a.copy()))
+    assert kernels.round_half_up_u8(a.copy())[0, 0].tolist() == [1.0, 2.0, 255.0]  # (halves up, saturated)

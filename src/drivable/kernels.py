@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8"]
 
 
 @functools.cache
@@ -90,6 +90,7 @@ def warm_up() -> None:
     label_lookup(np.zeros(2, bool), np.zeros((4, 4), np.int32))
     rounded_disparity(np.ones((4, 4)))
     window_sums(np.zeros((4, 4), np.int32), 1, np.zeros(16))
+    round_half_up_u8(np.ones((4, 4, 3), np.float32))
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -621,3 +622,33 @@ def window_sums(labels: np.ndarray, n_labels: int, weights: np.ndarray) -> np.nd
     if weights.shape != (16,) or (labels.size and (labels.min() < 0 or labels.max() > n_labels)):
         raise ValueError("window_sums: 16 weights and labels 0..n_labels")
     return _run(_window_sums_loop, _window_sums_numpy, labels, int(n_labels), weights)
+
+
+# --- MATLAB's uint8 rounding of a resized image ---------------------------------------------------
+
+
+def _round_half_up_u8_loop(a):
+    flat = a.reshape(-1)  # (contiguous: a view)
+    half, top = np.float32(0.5), np.float32(255.0)
+    for i in range(flat.size):
+        flat[i] = min(max(np.floor(flat[i] + half), np.float32(0.0)), top)
+    return a
+
+
+def _round_half_up_u8_numpy(a):
+    np.add(a, np.float32(0.5), out=a)
+    np.floor(a, out=a)
+    np.clip(a, 0, 255, out=a)
+    return a
+
+
+def round_half_up_u8(a: np.ndarray) -> np.ndarray:
+    """``clip(floor(a + 0.5), 0, 255)`` in place, on a C-contiguous float32 array
+    (MATLAB's rounding of a uint8 image between the resize's passes); returns ``a``.
+
+    >>> round_half_up_u8(np.array([-3.0, 0.5, 1.49, 254.6, 300.0], np.float32)).tolist()
+    [0.0, 1.0, 1.0, 255.0, 255.0]
+    """
+    if a.dtype != np.float32 or not a.flags.c_contiguous or not a.flags.writeable:
+        raise ValueError("round_half_up_u8 works in place on a writeable C-contiguous float32 array")
+    return _run(_round_half_up_u8_loop, _round_half_up_u8_numpy, a)

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from ..kernels import hough_votes, window_sums
+from ..kernels import hough_votes, round_half_up_u8, window_sums
 
 __all__ = [
     "round_half_away",
@@ -118,11 +118,7 @@ def imresize_bicubic(image: np.ndarray, out_shape: tuple[int, int]) -> np.ndarra
 
 def _round_u8(a: np.ndarray, is_u8: bool) -> np.ndarray:
     """After the first pass, uint8 input is rounded half up and saturated (in place)."""
-    if is_u8:
-        np.add(a, np.float32(0.5), out=a)
-        np.floor(a, out=a)
-        np.clip(a, 0, 255, out=a)
-    return a
+    return round_half_up_u8(np.ascontiguousarray(a)) if is_u8 else a  # (after the column pass: its copy for the row pass)
 
 
 def _as_output(a: np.ndarray, is_u8: bool) -> np.ndarray:
@@ -132,7 +128,7 @@ def _as_output(a: np.ndarray, is_u8: bool) -> np.ndarray:
         return np.ascontiguousarray(a)
     np.add(a, np.float32(0.5), out=a)
     np.clip(a, 0, 255, out=a)
-    return a.astype(np.uint8, order="C")
+    return a.astype(np.uint8, order="C")  # (a compiled loop is no faster: the transposition is the cost)
 
 
 @lru_cache(maxsize=16)
