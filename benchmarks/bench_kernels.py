@@ -71,6 +71,7 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
                               np.where(np.isfinite(d), d, np.inf).astype(np.float64)),
         "window_sums": (kernels._window_sums_loop, kernels._window_sums_numpy, *outer_boundaries(res.drivable), _BWAREA_LUT),
         "round_half_up_u8": (kernels._round_half_up_u8_loop, kernels._round_half_up_u8_numpy, crop_rows),
+        "row_minmax": (kernels._row_minmax_loop, kernels._row_minmax_numpy, np.where(region, res.rgb_anomaly_original, np.float32(0))),
     }
 
 

@@ -264,3 +264,11 @@ def test_the_uint8_rounding_is_the_same_in_numba_and_numpy():
     a[0, 0, :] = [0.5, 1.5, 254.5]
     np.testing.assert_array_equal(kernels._compiled(kernels._round_half_up_u8_loop)(a.copy()), kernels._round_half_up_u8_numpy(a.copy()))
     assert kernels.round_half_up_u8(a.copy())[0, 0].tolist() == [1.0, 2.0, 255.0]  # (halves up, saturated)
+
+
+def test_row_minmax_is_the_same_in_numba_and_numpy():
+    x = (np.random.default_rng(17).random((30, 40)) * 900).astype(np.float32)
+    x[3] = 7.0  # (a flat row: 0)
+    a, b = both(kernels._row_minmax_loop, kernels._row_minmax_numpy, x)
+    np.testing.assert_array_equal(a, b)
+    assert a.dtype == np.float64 and (a[3] == 0).all() and a.min() == 0 and a.max() == 1

@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax"]
 
 
 @functools.cache
@@ -91,6 +91,7 @@ def warm_up() -> None:
     rounded_disparity(np.ones((4, 4)))
     window_sums(np.zeros((4, 4), np.int32), 1, np.zeros(16))
     round_half_up_u8(np.ones((4, 4, 3), np.float32))
+    row_minmax(image)
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -652,3 +653,43 @@ def round_half_up_u8(a: np.ndarray) -> np.ndarray:
     if a.dtype != np.float32 or not a.flags.c_contiguous or not a.flags.writeable:
         raise ValueError("round_half_up_u8 works in place on a writeable C-contiguous float32 array")
     return _run(_round_half_up_u8_loop, _round_half_up_u8_numpy, a)
+
+
+# --- every row min-max normalised (MATLAB's mapminmax) --------------------------------------------
+
+
+def _row_minmax_loop(x):
+    h, w = x.shape
+    out = np.zeros((h, w), np.float64)
+    for i in range(h):
+        lo, hi = x[i, 0], x[i, 0]
+        for j in range(1, w):
+            lo = min(lo, x[i, j])
+            hi = max(hi, x[i, j])
+        span = hi - lo
+        if span > 0:
+            for j in range(w):
+                out[i, j] = (x[i, j] - lo) / span  # (divided in float32, as numpy's loop for two float32 does)
+    return out
+
+
+def _row_minmax_numpy(x):
+    lo = x.min(axis=1, keepdims=True)
+    span = x.max(axis=1, keepdims=True) - lo
+    out = np.zeros(x.shape, np.float64)
+    np.divide(x - lo, span, out=out, where=span > 0)
+    return out
+
+
+def row_minmax(x: np.ndarray) -> np.ndarray:
+    """Every row of a float32 map min-max normalised to [0, 1] on its own (float64);
+    a row whose values are all equal is 0.  For maps without NaN (the compiled
+    loop and numpy would treat one differently; the caller checks).
+
+    >>> row_minmax(np.array([[1, 3, 2], [5, 5, 5]], np.float32)).tolist()
+    [[0.0, 1.0, 0.5], [0.0, 0.0, 0.0]]
+    """
+    x = np.ascontiguousarray(x, dtype=np.float32)
+    if x.ndim != 2 or x.shape[1] == 0:
+        raise ValueError("row_minmax takes a float32 map with columns")
+    return _run(_row_minmax_loop, _row_minmax_numpy, x)

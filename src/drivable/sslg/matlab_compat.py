@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from ..kernels import hough_votes, round_half_up_u8, window_sums
+from ..kernels import hough_votes, round_half_up_u8, row_minmax, window_sums
 
 __all__ = [
     "round_half_away",
@@ -352,6 +352,8 @@ def mapminmax_rows(x: np.ndarray) -> np.ndarray:
 
     Rows whose values are all equal map to 0 (MATLAB's treatment of a zero range).
     """
+    if x.dtype == np.float32 and x.ndim == 2 and x.shape[1] and not np.isnan(x).any():
+        return row_minmax(x)  # (R_o: one compiled pass)
     lo = x.min(axis=1, keepdims=True)
     rng = x.max(axis=1, keepdims=True) - lo
     out = np.zeros_like(x, dtype=np.float64)
