@@ -30,6 +30,7 @@ from drivable import kernels  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
 from drivable.sslg.matlab_compat import _BWAREA_LUT, _resize_axis0  # noqa: E402
 from drivable.sslg.prepare import _lookup_tables  # noqa: E402
+from drivable.sslg.rgb_anomaly import lab_image  # noqa: E402
 
 
 def kernel_arguments(data: Path) -> dict[str, tuple]:
@@ -72,7 +73,14 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "window_sums": (kernels._window_sums_loop, kernels._window_sums_numpy, *outer_boundaries(res.drivable), _BWAREA_LUT),
         "round_half_up_u8": (kernels._round_half_up_u8_loop, kernels._round_half_up_u8_numpy, crop_rows),
         "row_minmax": (kernels._row_minmax_loop, kernels._row_minmax_numpy, np.where(region, res.rgb_anomaly_original, np.float32(0))),
+        "squared_distance": (kernels._squared_distance_loop, kernels._squared_distance_numpy, *lab_and_blur(res.frame.rgb)),
     }
+
+
+def lab_and_blur(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A frame's Lab image and a blurred copy (what Algorithm 1 compares), at the processing size."""
+    lab = lab_image(rgb, exact=False)
+    return lab, cv2.GaussianBlur(lab, (0, 0), 20.0)
 
 
 def outer_boundaries(drivable: np.ndarray) -> tuple[np.ndarray, int]:

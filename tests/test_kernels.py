@@ -272,3 +272,11 @@ def test_row_minmax_is_the_same_in_numba_and_numpy():
     a, b = both(kernels._row_minmax_loop, kernels._row_minmax_numpy, x)
     np.testing.assert_array_equal(a, b)
     assert a.dtype == np.float64 and (a[3] == 0).all() and a.min() == 0 and a.max() == 1
+
+
+def test_squared_distance_is_the_same_in_numba_and_numpy():
+    rng = np.random.default_rng(18)
+    a, b = ((rng.random((40, 50, 3)) * 130 - 30).astype(np.float32) for _ in range(2))
+    x, y = both(kernels._squared_distance_loop, kernels._squared_distance_numpy, a, b)
+    np.testing.assert_array_equal(x, y)
+    assert x.shape == (40, 50) and x.dtype == np.float32

@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance"]
 
 
 @functools.cache
@@ -92,6 +92,7 @@ def warm_up() -> None:
     window_sums(np.zeros((4, 4), np.int32), 1, np.zeros(16))
     round_half_up_u8(np.ones((4, 4, 3), np.float32))
     row_minmax(image)
+    squared_distance(np.ones((4, 4, 3), np.float32), np.ones((4, 4, 3), np.float32))
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -693,3 +694,38 @@ def row_minmax(x: np.ndarray) -> np.ndarray:
     if x.ndim != 2 or x.shape[1] == 0:
         raise ValueError("row_minmax takes a float32 map with columns")
     return _run(_row_minmax_loop, _row_minmax_numpy, x)
+
+
+# --- the squared colour distance of Algorithm 1 ----------------------------------------------------
+
+
+def _squared_distance_loop(a, b):
+    h, w, c = a.shape
+    out = np.empty((h, w), np.float32)
+    for i in range(h):
+        for j in range(w):
+            d = a[i, j, 0] - b[i, j, 0]
+            s = d * d
+            for k in range(1, c):
+                d = a[i, j, k] - b[i, j, k]
+                s += d * d
+            out[i, j] = s
+    return out
+
+
+def _squared_distance_numpy(a, b):
+    diff = cv2.subtract(a, b)
+    return cv2.transform(cv2.multiply(diff, diff), np.ones((1, a.shape[2]), np.float32))
+
+
+def squared_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``||a - b||^2`` over the channels of two float32 (H, W, C) images, in float32,
+    the channels summed in order (as OpenCV's ``transform`` does here).
+
+    >>> squared_distance(np.array([[[1, 2, 2]]], np.float32), np.zeros((1, 1, 3), np.float32)).tolist()
+    [[9.0]]
+    """
+    a, b = (np.ascontiguousarray(x, dtype=np.float32) for x in (a, b))
+    if a.shape != b.shape or a.ndim != 3:
+        raise ValueError(f"squared_distance: two (H, W, C) images of one shape, got {a.shape} and {b.shape}")
+    return _run(_squared_distance_loop, _squared_distance_numpy, a, b)

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..masks import check_map, check_mask
 from . import matlab_compat as mc
-from ..kernels import clipped_inside
+from ..kernels import clipped_inside, squared_distance
 
 __all__ = ["lab_image", "gaussian_kernel_1d", "rgb_anomaly_original", "rgb_anomaly_map", "rgb_anomaly_final"]
 
@@ -97,8 +97,7 @@ def rgb_anomaly_original(
         blurred = _blur(src, s, ksize)
     if downsample > 1:
         blurred = cv2.resize(blurred, (w, h), interpolation=cv2.INTER_LINEAR)
-    diff = cv2.subtract(lab, blurred)
-    return cv2.transform(cv2.multiply(diff, diff), np.ones((1, 3), np.float32))
+    return squared_distance(lab, blurred)
 
 
 def rgb_anomaly_map(
