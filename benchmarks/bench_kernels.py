@@ -4,7 +4,7 @@ of a real frame (:mod:`drivable.kernels`), single-threaded.
     python benchmarks/bench_kernels.py [--data DIR] [--repeats 7]
 
 Prints a Markdown table: ms per call of the numba kernel and of its numpy twin
-(the minimum over ``--repeats`` runs of 20 calls), their ratio, and whether the
+(the minimum over ``--repeats`` runs of 20 calls, the two alternating), their ratio, and whether the
 two gave the same numbers.  A kernel slower than its twin is a kernel to drop.
 """
 
@@ -29,7 +29,7 @@ from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E4
 from drivable import kernels  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
 from drivable.sslg.matlab_compat import _BWAREA_LUT, _resize_axis0  # noqa: E402
-from drivable.sslg.prepare import _lookup_tables  # noqa: E402
+from drivable.sslg.prepare import _lookup_tables, _matlab_disparity_table  # noqa: E402
 from drivable.sslg.rgb_anomaly import lab_image  # noqa: E402
 
 
@@ -74,6 +74,8 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "round_half_up_u8": (kernels._round_half_up_u8_loop, kernels._round_half_up_u8_numpy, crop_rows),
         "row_minmax": (kernels._row_minmax_loop, kernels._row_minmax_numpy, np.where(region, res.rgb_anomaly_original, np.float32(0))),
         "squared_distance": (kernels._squared_distance_loop, kernels._squared_distance_numpy, *lab_and_blur(res.frame.rgb)),
+        "lookup_u16": (kernels._lookup_u16_loop, kernels._lookup_u16_numpy,
+                       _matlab_disparity_table(disparity_camera(D415, GMRPD_GEOMETRY)), GMRPD_GEOMETRY.crop(depth)),
     }
 
 
@@ -124,7 +126,11 @@ def main() -> int:
     for name, (loop, twin, *call) in kernel_arguments(args.data).items():
         compiled = kernels._compiled(loop)
         agree = same(compiled(*call), twin(*call))
-        ms = [min(timeit.repeat(lambda f=f: f(*call), number=20, repeat=args.repeats)) / 20 * 1000 for f in (compiled, twin)]
+        runs: list[list[float]] = [[], []]
+        for _ in range(args.repeats):  # (alternating: the machine's load falls on both alike)
+            for k, f in enumerate((compiled, twin)):
+                runs[k].append(timeit.timeit(lambda f=f: f(*call), number=20) / 20 * 1000)
+        ms = [min(r) for r in runs]
         print(f"| {name} | {ms[0]:.3f} | {ms[1]:.3f} | {ms[1] / ms[0]:.1f} | {'yes' if agree else 'NO'} |")
     return 0
 

@@ -280,3 +280,15 @@ def test_squared_distance_is_the_same_in_numba_and_numpy():
     x, y = both(kernels._squared_distance_loop, kernels._squared_distance_numpy, a, b)
     np.testing.assert_array_equal(x, y)
     assert x.shape == (40, 50) and x.dtype == np.float32
+
+
+def test_lookup_u16_is_the_same_in_numba_and_numpy():
+    from drivable.sslg.prepare import _matlab_disparity_table
+
+    table = _matlab_disparity_table(disparity_camera(D415, GMRPD_GEOMETRY))
+    depth = np.random.default_rng(19).integers(0, 65536, (40, 60)).astype(np.uint16)[:, 5:50]  # (a crop)
+    (a, fa), (b, fb) = both(kernels._lookup_u16_loop, kernels._lookup_u16_numpy, table, depth)
+    np.testing.assert_array_equal(a, b)
+    assert fa is fb is True
+    (_, none), _ = both(kernels._lookup_u16_loop, kernels._lookup_u16_numpy, table, np.zeros((3, 3), np.uint16))
+    assert not none

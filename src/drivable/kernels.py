@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance", "lookup_u16"]
 
 
 @functools.cache
@@ -93,6 +93,10 @@ def warm_up() -> None:
     round_half_up_u8(np.ones((4, 4, 3), np.float32))
     row_minmax(image)
     squared_distance(np.ones((4, 4, 3), np.float32), np.ones((4, 4, 3), np.float32))
+    float_table = np.ones(65536)
+    float_table.flags.writeable = False
+    for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
+        lookup_u16(float_table, depth)
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -729,3 +733,36 @@ def squared_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if a.shape != b.shape or a.ndim != 3:
         raise ValueError(f"squared_distance: two (H, W, C) images of one shape, got {a.shape} and {b.shape}")
     return _run(_squared_distance_loop, _squared_distance_numpy, a, b)
+
+
+# --- a 16-bit image through a float64 table -------------------------------------------------------
+
+
+def _lookup_u16_loop(table, image):
+    h, w = image.shape
+    out = np.empty((h, w), np.float64)
+    finite = False
+    for i in range(h):
+        for j in range(w):
+            x = table[image[i, j]]
+            out[i, j] = x
+            finite = finite or np.isfinite(x)
+    return out, finite
+
+
+def _lookup_u16_numpy(table, image):
+    out = np.take(table, image)
+    return out, bool(np.isfinite(out).any())
+
+
+def lookup_u16(table: np.ndarray, image: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``table[image]`` for a uint16 image (of any layout: a crop) and a float64
+    table of all 65536 values, and whether any result is finite.
+
+    >>> table = np.full(65536, np.inf); table[7] = 0.5
+    >>> lookup_u16(table, np.array([[7, 0]], np.uint16))
+    (array([[0.5, inf]]), True)
+    """
+    if image.dtype != np.uint16 or table.shape != (65536,) or table.dtype != np.float64:
+        raise ValueError("lookup_u16 takes a uint16 image and a float64 table of all 65536 values")
+    return _run(_lookup_u16_loop, _lookup_u16_numpy, table, image)

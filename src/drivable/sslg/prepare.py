@@ -12,7 +12,7 @@ import numpy as np
 
 from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeometry, check_rgbd, disparity_camera
 from . import matlab_compat as mc
-from ..kernels import lookup_depth, rounded_disparity
+from ..kernels import lookup_depth, lookup_u16, rounded_disparity
 from .params import DEFAULT, SSLGParams
 
 __all__ = ["PreparedFrame", "prepare_frame"]
@@ -79,13 +79,15 @@ def _matlab_disparity_table(camera: CameraModel) -> np.ndarray:
     return table
 
 
-def _prepare_matlab(rgb: np.ndarray, depth: np.ndarray, valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -> PreparedFrame:
+def _prepare_matlab(rgb: np.ndarray, depth: np.ndarray, valid: np.ndarray | None, camera: CameraModel, geometry: FrameGeometry) -> PreparedFrame:
     """The demo: bicubic antialiased resize of RGB and of the disparity, infinite
     where depth is invalid (NaN spreads around holes, the rest counts as 0)."""
     out_shape = geometry.proc_shape
     rgb_p = mc.imresize_bicubic(geometry.crop(rgb), out_shape)
     if depth.dtype == np.uint16:  # (the same float64 quotients, by table)
-        disp_full = np.take(_matlab_disparity_table(camera), depth)
+        disp_full, any_valid = lookup_u16(_matlab_disparity_table(camera), depth)
+        if not any_valid:
+            raise FrameError("all depth is invalid (0 or beyond the camera's range)")
     else:
         with np.errstate(divide="ignore"):
             disp_full = np.where(valid, camera.fb / depth.astype(np.float64), np.inf)
@@ -121,8 +123,8 @@ def prepare_frame(
     depth = geometry.crop(depth_mm)
     if params.resize == "fast":
         return _prepare_fast(rgb, depth, camera, geometry)
-    valid = camera.valid_depth(depth)
-    if not valid.any():
+    valid = None if params.resize == "matlab" and depth.dtype == np.uint16 else camera.valid_depth(depth)  # (its table says)
+    if valid is not None and not valid.any():
         raise FrameError("all depth is invalid (0 or beyond the camera's range)")
     prepare = _prepare_matlab if params.resize == "matlab" else _prepare_area
     frame = prepare(rgb, depth, valid, camera, geometry)
