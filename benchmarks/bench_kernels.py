@@ -76,7 +76,17 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "squared_distance": (kernels._squared_distance_loop, kernels._squared_distance_numpy, *lab_and_blur(res.frame.rgb)),
         "lookup_u16": (kernels._lookup_u16_loop, kernels._lookup_u16_numpy,
                        _matlab_disparity_table(disparity_camera(D415, GMRPD_GEOMETRY)), GMRPD_GEOMETRY.crop(depth)),
+        "canny_maxima": (kernels._canny_maxima_loop, kernels._canny_maxima_numpy, *canny_gradients(res.vdisparity_filtered), 0.1, 0.3),
+        "level_counts": (kernels._level_counts_loop, kernels._level_counts_numpy, canny_gradients(res.vdisparity_filtered)[2], 63),
     }
+
+
+def canny_gradients(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The gradients and normalised magnitude MATLAB's Canny takes of the filtered v-disparity map."""
+    image = mask.astype(np.float64)
+    dx, dy = cv2.Sobel(image, cv2.CV_64F, 1, 0), cv2.Sobel(image, cv2.CV_64F, 0, 1)
+    mag = np.hypot(dx, dy)
+    return dx, dy, mag / max(mag.max(), 1e-12)
 
 
 def lab_and_blur(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -292,3 +292,22 @@ def test_lookup_u16_is_the_same_in_numba_and_numpy():
     assert fa is fb is True
     (_, none), _ = both(kernels._lookup_u16_loop, kernels._lookup_u16_numpy, table, np.zeros((3, 3), np.uint16))
     assert not none
+
+
+def test_canny_maxima_and_level_counts_are_the_same_in_numba_and_numpy():
+    import cv2
+
+    rng = np.random.default_rng(20)
+    image = cv2.GaussianBlur((rng.random((60, 50)) < 0.2).astype(np.float64), (0, 0), 1.5)
+    dx, dy = cv2.Sobel(image, cv2.CV_64F, 1, 0), cv2.Sobel(image, cv2.CV_64F, 0, 1)
+    dx[10, :] = 0.0  # (zero gradients: the divisions give inf and NaN alike)
+    dy[10, :20] = 0.0
+    mag = np.hypot(dx, dy)
+    mag /= mag.max()
+    (w1, s1), (w2, s2) = both(kernels._canny_maxima_loop, kernels._canny_maxima_numpy, dx, dy, mag, 0.1, 0.3)
+    np.testing.assert_array_equal(w1, w2)
+    np.testing.assert_array_equal(s1, s2)
+    assert 0 < s1.sum() < w1.sum() < w1.size
+    a, b = both(kernels._level_counts_loop, kernels._level_counts_numpy, mag, 63)
+    np.testing.assert_array_equal(a, b)
+    assert a.sum() == mag.size

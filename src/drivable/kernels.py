@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance", "lookup_u16"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance", "lookup_u16", "canny_maxima", "level_counts"]
 
 
 @functools.cache
@@ -95,6 +95,8 @@ def warm_up() -> None:
     squared_distance(np.ones((4, 4, 3), np.float32), np.ones((4, 4, 3), np.float32))
     float_table = np.ones(65536)
     float_table.flags.writeable = False
+    canny_maxima(np.ones((4, 4)), np.ones((4, 4)), np.ones((4, 4)), 0.1, 0.2)
+    level_counts(np.ones((4, 4)), 63)
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
         lookup_u16(float_table, depth)
 
@@ -766,3 +768,113 @@ def lookup_u16(table: np.ndarray, image: np.ndarray) -> tuple[np.ndarray, bool]:
     if image.dtype != np.uint16 or table.shape != (65536,) or table.dtype != np.float64:
         raise ValueError("lookup_u16 takes a uint16 image and a float64 table of all 65536 values")
     return _run(_lookup_u16_loop, _lookup_u16_numpy, table, image)
+
+
+# --- Canny's non-maximum suppression and thresholds (MATLAB's edge) --------------------------------
+
+
+def _canny_maxima_loop(dx, dy, mag, low, high):
+    m, n = mag.shape
+    weak = np.zeros((m, n), np.bool_)
+    strong = np.zeros((m, n), np.bool_)
+    for r in range(1, m - 1):
+        for c in range(1, n - 1):
+            ix, iy, mg = dx[r, c], dy[r, c], mag[r, c]
+            d_iy_ix = abs(iy / ix)
+            d_ix_iy = abs(ix / iy)
+            for case in range(4):  # (MATLAB's four gradient directions, each with its two neighbours' interpolation)
+                if case == 0:
+                    sel = (iy <= 0 and ix > -iy) or (iy >= 0 and ix < -iy)
+                    d, a1, b1, a2, b2 = d_iy_ix, mag[r, c + 1], mag[r - 1, c + 1], mag[r, c - 1], mag[r + 1, c - 1]
+                elif case == 1:
+                    sel = (ix > 0 and -iy >= ix) or (ix < 0 and -iy <= ix)
+                    d, a1, b1, a2, b2 = d_ix_iy, mag[r - 1, c], mag[r - 1, c + 1], mag[r + 1, c], mag[r + 1, c - 1]
+                elif case == 2:
+                    sel = (ix <= 0 and ix > iy) or (ix >= 0 and ix < iy)
+                    d, a1, b1, a2, b2 = d_ix_iy, mag[r - 1, c], mag[r - 1, c - 1], mag[r + 1, c], mag[r + 1, c + 1]
+                else:
+                    sel = (iy < 0 and ix <= iy) or (iy > 0 and ix >= iy)
+                    d, a1, b1, a2, b2 = d_iy_ix, mag[r, c - 1], mag[r - 1, c - 1], mag[r, c + 1], mag[r + 1, c + 1]
+                if not sel:
+                    continue
+                g1 = a1 * (1 - d) + b1 * d
+                g2 = a2 * (1 - d) + b2 * d
+                if mg >= g1 and mg >= g2 and mg > low:
+                    weak[r, c] = True
+                    if mg > high:
+                        strong[r, c] = True
+    return weak, strong
+
+
+def _canny_maxima_numpy(dx, dy, mag, low, high):
+    m, n = mag.shape
+    weak = np.zeros((m, n), bool)
+    strong = np.zeros((m, n), bool)
+    inner = (slice(1, m - 1), slice(1, n - 1))
+    ix, iy, mg = dx[inner], dy[inner], mag[inner]
+
+    def at(dr: int, dc: int) -> np.ndarray:
+        return mag[1 + dr : m - 1 + dr, 1 + dc : n - 1 + dc]
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cases = [
+            ((iy <= 0) & (ix > -iy)) | ((iy >= 0) & (ix < -iy)),
+            ((ix > 0) & (-iy >= ix)) | ((ix < 0) & (-iy <= ix)),
+            ((ix <= 0) & (ix > iy)) | ((ix >= 0) & (ix < iy)),
+            ((iy < 0) & (ix <= iy)) | ((iy > 0) & (ix >= iy)),
+        ]
+        d_iy_ix = np.abs(iy / ix)
+        d_ix_iy = np.abs(ix / iy)
+        pairs = [
+            (d_iy_ix, (0, 1), (-1, 1), (0, -1), (1, -1)),
+            (d_ix_iy, (-1, 0), (-1, 1), (1, 0), (1, -1)),
+            (d_ix_iy, (-1, 0), (-1, -1), (1, 0), (1, 1)),
+            (d_iy_ix, (0, -1), (-1, -1), (0, 1), (1, 1)),
+        ]
+        for sel, (d, a1, b1, a2, b2) in zip(cases, pairs):
+            g1 = at(*a1) * (1 - d) + at(*b1) * d
+            g2 = at(*a2) * (1 - d) + at(*b2) * d
+            w = sel & (mg >= g1) & (mg >= g2) & (mg > low)
+            weak[inner] |= w
+            strong[inner] |= w & (mg > high)
+    return weak, strong
+
+
+def canny_maxima(dx: np.ndarray, dy: np.ndarray, mag: np.ndarray, low: float, high: float) -> tuple[np.ndarray, np.ndarray]:
+    """MATLAB ``edge(..., 'canny')``'s non-maximum suppression: the pixels (not on
+    the border) whose gradient magnitude ``mag`` is at least that interpolated at
+    both neighbours along the gradient ``(dx, dy)``, and above ``low`` (weak) and
+    ``high`` (strong); float64.
+
+    >>> mag = np.zeros((5, 5)); mag[:, 2] = 1.0
+    >>> weak, strong = canny_maxima(np.full((5, 5), 1.0), np.zeros((5, 5)), mag, 0.1, 0.5)
+    >>> weak[:, 2].tolist(), int(strong.sum())
+    ([False, True, True, True, False], 3)
+    """
+    dx, dy, mag = (np.ascontiguousarray(a, dtype=np.float64) for a in (dx, dy, mag))
+    return _run(_canny_maxima_loop, _canny_maxima_numpy, dx, dy, mag, float(low), float(high))
+
+
+def _level_counts_loop(x, top):
+    counts = np.zeros(top + 1, np.int64)
+    flat = x.reshape(-1)
+    for i in range(flat.size):
+        counts[int(min(max(np.floor(flat[i] * top + 0.5), 0.0), float(top)))] += 1
+    return counts
+
+
+def _level_counts_numpy(x, top):
+    return np.histogram(np.clip(np.floor(x * top + 0.5), 0, top), bins=top + 1, range=(-0.5, top + 0.5))[0]
+
+
+def level_counts(x: np.ndarray, top: int) -> np.ndarray:
+    """How many values of a float64 map in [0, 1] (no NaN) round to each level
+    0..``top`` of ``clip(floor(x * top + 0.5), 0, top)`` (MATLAB edge's histogram).
+
+    >>> level_counts(np.array([0.0, 0.5, 1.0, 0.51]), 3).tolist()
+    [1, 0, 2, 1]
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if np.isnan(x).any():
+        raise ValueError("level_counts: NaN has no level")
+    return _run(_level_counts_loop, _level_counts_numpy, x, int(top))

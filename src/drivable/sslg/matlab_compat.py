@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from ..kernels import hough_votes, round_half_up_u8, row_minmax, window_sums
+from ..kernels import canny_maxima, hough_votes, label_lookup, level_counts, round_half_up_u8, row_minmax, window_sums
 
 __all__ = [
     "round_half_away",
@@ -194,47 +194,17 @@ def canny(image: np.ndarray, sigma: float = np.sqrt(2.0), percent_not_edges: flo
     magmax = mag.max()
     if magmax > 0:
         mag = mag / magmax
-    counts = np.histogram(np.clip(np.floor(mag * 63 + 0.5), 0, 63), bins=64, range=(-0.5, 63.5))[0]
+    counts = level_counts(mag, 63)
     high = (np.argmax(np.cumsum(counts) > percent_not_edges * m * n) + 1) / 64.0
     low = threshold_ratio * high
-
-    weak = np.zeros((m, n), bool)
-    strong = np.zeros((m, n), bool)
-    inner = (slice(1, m - 1), slice(1, n - 1))
-    ix, iy, mg = dx[inner], dy[inner], mag[inner]
-
-    def at(dr: int, dc: int) -> np.ndarray:
-        return mag[1 + dr : m - 1 + dr, 1 + dc : n - 1 + dc]
-
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cases = [
-            ((iy <= 0) & (ix > -iy)) | ((iy >= 0) & (ix < -iy)),
-            ((ix > 0) & (-iy >= ix)) | ((ix < 0) & (-iy <= ix)),
-            ((ix <= 0) & (ix > iy)) | ((ix >= 0) & (ix < iy)),
-            ((iy < 0) & (ix <= iy)) | ((iy > 0) & (ix >= iy)),
-        ]
-        d_iy_ix = np.abs(iy / ix)
-        d_ix_iy = np.abs(ix / iy)
-        pairs = [
-            (d_iy_ix, (0, 1), (-1, 1), (0, -1), (1, -1)),
-            (d_ix_iy, (-1, 0), (-1, 1), (1, 0), (1, -1)),
-            (d_ix_iy, (-1, 0), (-1, -1), (1, 0), (1, 1)),
-            (d_iy_ix, (0, -1), (-1, -1), (0, 1), (1, 1)),
-        ]
-        for sel, (d, a1, b1, a2, b2) in zip(cases, pairs):
-            g1 = at(*a1) * (1 - d) + at(*b1) * d
-            g2 = at(*a2) * (1 - d) + at(*b2) * d
-            local_max = sel & (mg >= g1) & (mg >= g2)
-            w = local_max & (mg > low)
-            weak[inner] |= w
-            strong[inner] |= w & (mg > high)
+    weak, strong = canny_maxima(dx, dy, mag, low, high)
     if not strong.any():
         return np.zeros((m, n), bool)
-    _, labels = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
-    keep = np.zeros(labels.max() + 1, bool)
-    keep[np.unique(labels[strong])] = True
+    n_labels, labels = cv2.connectedComponents(weak.view(np.uint8), connectivity=8)
+    keep = np.zeros(n_labels, bool)
+    keep[labels[strong]] = True
     keep[0] = False
-    return keep[labels]
+    return label_lookup(keep, labels)
 
 
 # --------------------------------------------------------------------------- Hough
