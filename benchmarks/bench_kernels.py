@@ -78,6 +78,8 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
                        _matlab_disparity_table(disparity_camera(D415, GMRPD_GEOMETRY)), GMRPD_GEOMETRY.crop(depth)),
         "canny_maxima": (kernels._canny_maxima_loop, kernels._canny_maxima_numpy, *canny_gradients(res.vdisparity_filtered), 0.1, 0.3),
         "level_counts": (kernels._level_counts_loop, kernels._level_counts_numpy, canny_gradients(res.vdisparity_filtered)[2], 63),
+        "within_row_bands": (kernels._within_row_bands_loop, kernels._within_row_bands_numpy, res.frame.disparity_int,
+                             *(np.linspace(5, 60, d.shape[0]) + k for k in (-3.0, 3.0))),
     }
 
 

@@ -311,3 +311,13 @@ def test_canny_maxima_and_level_counts_are_the_same_in_numba_and_numpy():
     a, b = both(kernels._level_counts_loop, kernels._level_counts_numpy, mag, 63)
     np.testing.assert_array_equal(a, b)
     assert a.sum() == mag.size
+
+
+def test_within_row_bands_is_the_same_in_numba_and_numpy():
+    rng = np.random.default_rng(21)
+    values = rng.integers(-1, 60, (40, 30)).astype(np.int32)
+    centre = rng.uniform(0, 60, 40)
+    centre[::7] = np.nan
+    a, b = both(kernels._within_row_bands_loop, kernels._within_row_bands_numpy, values, centre - 3.0, centre + 3.0)
+    np.testing.assert_array_equal(a, b)
+    assert 0 < a.sum() and not a[::7].any()

@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance", "lookup_u16", "canny_maxima", "level_counts"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance", "lookup_u16", "canny_maxima", "level_counts", "within_row_bands"]
 
 
 @functools.cache
@@ -97,6 +97,7 @@ def warm_up() -> None:
     float_table.flags.writeable = False
     canny_maxima(np.ones((4, 4)), np.ones((4, 4)), np.ones((4, 4)), 0.1, 0.2)
     level_counts(np.ones((4, 4)), 63)
+    within_row_bands(np.ones((4, 4), np.int32), np.zeros(4), np.ones(4))
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
         lookup_u16(float_table, depth)
 
@@ -878,3 +879,36 @@ def level_counts(x: np.ndarray, top: int) -> np.ndarray:
     if np.isnan(x).any():
         raise ValueError("level_counts: NaN has no level")
     return _run(_level_counts_loop, _level_counts_numpy, x, int(top))
+
+
+# --- the pixels inside each row's band ------------------------------------------------------------
+
+
+def _within_row_bands_loop(values, lo, hi):
+    h, w = values.shape
+    out = np.empty((h, w), np.bool_)
+    for i in range(h):
+        a, b = lo[i], hi[i]
+        for j in range(w):
+            v = values[i, j]
+            out[i, j] = v > a and v < b
+    return out
+
+
+def _within_row_bands_numpy(values, lo, hi):
+    with np.errstate(invalid="ignore"):
+        return (values > lo[:, None]) & (values < hi[:, None])
+
+
+def within_row_bands(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The pixels of each row ``i`` whose value lies strictly between ``lo[i]`` and
+    ``hi[i]`` (float64 bounds; a NaN bound or value is never inside).
+
+    >>> within_row_bands(np.array([[1, 2, 3], [1, 2, 3]], np.int32), np.array([1.5, np.nan]), np.array([3.5, 9.0])).tolist()
+    [[False, True, True], [False, False, False]]
+    """
+    values = np.ascontiguousarray(values)
+    lo, hi = (np.ascontiguousarray(b, dtype=np.float64) for b in (lo, hi))
+    if values.ndim != 2 or lo.shape != (values.shape[0],) or hi.shape != lo.shape:
+        raise ValueError("within_row_bands: a 2-D map and one lower and one upper bound per row")
+    return _run(_within_row_bands_loop, _within_row_bands_numpy, values, lo, hi)

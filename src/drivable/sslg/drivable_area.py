@@ -10,7 +10,7 @@ import numpy as np
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import check_map
 from . import matlab_compat as mc
-from ..kernels import ground_within
+from ..kernels import ground_within, within_row_bands
 from .lines import VDisparityLine
 
 __all__ = ["band_mask", "drivable_from_line", "drivable_from_plane", "anomaly_lines_mask"]
@@ -49,9 +49,8 @@ def band_mask(
     in_rows = np.ones(h, bool)
     if rows_between_ends:
         in_rows = (rows >= line.v1) & (rows <= line.v2)
-    centre = np.where(in_rows, centre, np.nan)[:, None]
-    with np.errstate(invalid="ignore"):
-        return (disparity > centre - band_px) & (disparity < centre + band_px)
+    centre = np.where(in_rows, centre, np.nan)
+    return within_row_bands(disparity, centre - band_px, centre + band_px)
 
 
 def _median(mask: np.ndarray, size: int) -> np.ndarray:

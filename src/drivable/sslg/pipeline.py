@@ -150,9 +150,9 @@ def _drivable_by_line(result: SSLGResult, params: SSLGParams, camera: CameraMode
     result.depth_anomaly = depth_anomaly_map(holes, lines_mask)
     result.anomaly_region = result.drivable | (result.depth_anomaly > 0)
     result.drivable_label = result.anomaly_region if params.drivable_includes_holes else result.drivable
-    result.plane = GroundPlane.from_line(line)
-    _, cam_h = result.plane.normal_and_height(camera, geometry)
-    result.height_mm = height_above_ground(frame.disparity, result.plane.disparity(frame.disparity.shape), cam_h)
+    result.plane = plane = GroundPlane.from_line(line)
+    _, cam_h = plane.normal_and_height(camera, geometry)
+    _, result.height_mm = ground_and_height(frame.disparity, (plane.a, plane.b, plane.c), cam_h)
 
 
 def _ground_plane(result: SSLGResult, params: SSLGParams, camera: CameraModel, geometry: FrameGeometry, d_min: float) -> GroundPlane | None:
