@@ -28,7 +28,7 @@ from drivable.dataset import example_data_dir, list_frames, read_depth, read_rgb
 from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E402
 from drivable import kernels  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
-from drivable.sslg.matlab_compat import _BWAREA_LUT, _resize_axis0  # noqa: E402
+from drivable.sslg.matlab_compat import _BWAREA_LUT, _resize_axis0, _resize_matrix  # noqa: E402
 from drivable.sslg.prepare import _lookup_tables, _matlab_disparity_table  # noqa: E402
 from drivable.sslg.rgb_anomaly import lab_image  # noqa: E402
 
@@ -52,7 +52,7 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
     theta = np.deg2rad(np.arange(-90.0, 90.0))
     q = int(np.ceil(np.hypot(*bw.shape)))
     a50, dmin = np.float32(50.0), np.float32(8.0)
-    crop_rows = _resize_axis0(GMRPD_GEOMETRY.crop(rgb).astype(np.float32), GMRPD_GEOMETRY.proc_height)  # (reference mode's colour resize)
+    crop_rows = _resize_axis0(GMRPD_GEOMETRY.crop(rgb), GMRPD_GEOMETRY.proc_height, np.float32)  # (reference mode's colour resize)
     return {
         "ground_and_height": (kernels._ground_and_height_loop, kernels._ground_and_height_numpy,
                               d, along, down, np.linspace(0, 0.2, 4000).astype(np.float32), np.float32(50.0), np.float32(800.0)),
@@ -80,7 +80,14 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "level_counts": (kernels._level_counts_loop, kernels._level_counts_numpy, canny_gradients(res.vdisparity_filtered)[2], 63),
         "within_row_bands": (kernels._within_row_bands_loop, kernels._within_row_bands_numpy, res.frame.disparity_int,
                              *(np.linspace(5, 60, d.shape[0]) + k for k in (-3.0, 3.0))),
+        "sparse_rows": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *row_pass(GMRPD_GEOMETRY.crop(rgb))),
     }
+
+
+def row_pass(image: np.ndarray) -> tuple:
+    """Reference mode's row pass of the colour crop: its matrix and the crop's rows, as uint8."""
+    m = _resize_matrix(image.shape[0], GMRPD_GEOMETRY.proc_height).astype(np.float32)
+    return m.indptr, m.indices, m.data, np.ascontiguousarray(image.reshape(image.shape[0], -1)), GMRPD_GEOMETRY.proc_height
 
 
 def canny_gradients(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

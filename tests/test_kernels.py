@@ -321,3 +321,19 @@ def test_within_row_bands_is_the_same_in_numba_and_numpy():
     a, b = both(kernels._within_row_bands_loop, kernels._within_row_bands_numpy, values, centre - 3.0, centre + 3.0)
     np.testing.assert_array_equal(a, b)
     assert 0 < a.sum() and not a[::7].any()
+
+
+def test_sparse_rows_are_the_same_in_numba_and_numpy_with_infinities_spreading():
+    from drivable.sslg import matlab_compat as mc
+
+    m = mc._resize_matrix(37, 23)
+    rng = np.random.default_rng(22)
+    colour = rng.integers(0, 256, (37, 15)).astype(np.uint8)
+    a, b = both(kernels._sparse_rows_loop, kernels._sparse_rows_numpy, m.indptr, m.indices, m.data.astype(np.float32), colour, 23)
+    np.testing.assert_array_equal(a, b)
+    assert a.dtype == np.float32
+    disparity = rng.uniform(1, 60, (37, 15))
+    disparity[10, 3] = np.inf
+    a, b = both(kernels._sparse_rows_loop, kernels._sparse_rows_numpy, m.indptr, m.indices, m.data, disparity, 23)
+    np.testing.assert_array_equal(a, b)
+    assert np.isnan(a[:, 3]).any() or np.isinf(a[:, 3]).any()  # (0 * inf: the stored zeros spread it as NaN)

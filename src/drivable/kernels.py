@@ -22,7 +22,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance", "lookup_u16", "canny_maxima", "level_counts", "within_row_bands"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance", "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows"]
 
 
 @functools.cache
@@ -98,6 +98,9 @@ def warm_up() -> None:
     canny_maxima(np.ones((4, 4)), np.ones((4, 4)), np.ones((4, 4)), 0.1, 0.2)
     level_counts(np.ones((4, 4)), 63)
     within_row_bands(np.ones((4, 4), np.int32), np.zeros(4), np.ones(4))
+    pointers, columns = np.array([0, 1], np.int32), np.zeros(1, np.int32)
+    for rows, weights in ((np.ones((2, 6), np.uint8), np.ones(1, np.float32)), (np.ones((2, 6)), np.ones(1))):
+        sparse_rows(pointers, columns, weights, rows, 1)  # (the resize's row pass of colour and of disparity)
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
         lookup_u16(float_table, depth)
 
@@ -912,3 +915,43 @@ def within_row_bands(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.n
     if values.ndim != 2 or lo.shape != (values.shape[0],) or hi.shape != lo.shape:
         raise ValueError("within_row_bands: a 2-D map and one lower and one upper bound per row")
     return _run(_within_row_bands_loop, _within_row_bands_numpy, values, lo, hi)
+
+
+# --- a sparse matrix times the rows of an image (the resize's row pass) ------------------------------
+
+
+def _sparse_rows_loop(indptr, indices, data, a, out_rows):
+    n = a.shape[1]
+    out = np.zeros((out_rows, n), data.dtype)
+    for i in range(out_rows):
+        o = out[i]
+        for jj in range(indptr[i], indptr[i + 1]):
+            w = data[jj]
+            src = a[indices[jj]]
+            for k in range(n):
+                o[k] += w * src[k]  # (in the weights' type: a uint8 row is converted exactly)
+    return out
+
+
+def _sparse_rows_numpy(indptr, indices, data, a, out_rows):
+    import scipy.sparse as sp
+
+    m = sp.csr_matrix((data, indices, indptr), shape=(out_rows, a.shape[0]))
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.asarray(m @ a.astype(data.dtype, copy=False))
+
+
+def sparse_rows(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, a: np.ndarray, out_rows: int) -> np.ndarray:
+    """``M @ a`` for a CSR matrix ``M`` (``indptr``, ``indices``, ``data``; indices
+    sorted) and a 2-D array ``a`` (uint8 or float), in the weights' float type:
+    each output row summed over its entries in their order from 0, as scipy's
+    product does (0 * inf is NaN: stored zeros count).
+
+    >>> sparse_rows(np.array([0, 2], np.int32), np.array([0, 1], np.int32), np.array([0.5, 0.25], np.float32), np.array([[2, 4], [8, 8]], np.uint8), 1).tolist()
+    [[3.0, 4.0]]
+    """
+    a = np.ascontiguousarray(a)
+    if a.ndim != 2 or indptr.shape != (out_rows + 1,) or (indices.size and (indices.min() < 0 or indices.max() >= a.shape[0])):
+        raise ValueError("sparse_rows: a 2-D array and a CSR matrix of out_rows rows over its rows")
+    return _run(_sparse_rows_loop, _sparse_rows_numpy, np.ascontiguousarray(indptr, np.int32),
+                np.ascontiguousarray(indices, np.int32), np.ascontiguousarray(data), a, int(out_rows))

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from ..kernels import canny_maxima, hough_votes, label_lookup, level_counts, round_half_up_u8, row_minmax, window_sums
+from ..kernels import canny_maxima, hough_votes, label_lookup, level_counts, round_half_up_u8, row_minmax, sparse_rows, window_sums
 
 __all__ = [
     "round_half_away",
@@ -87,13 +87,16 @@ def _resize_matrix(in_len: int, out_len: int) -> sp.csr_matrix:
     return m
 
 
-def _resize_axis0(a: np.ndarray, out_len: int) -> np.ndarray:
-    m = _resize_matrix(a.shape[0], out_len)
-    if a.dtype == np.float32:
-        m = m.astype(np.float32)
-    with np.errstate(invalid="ignore", over="ignore"):
-        out = m @ a.reshape(a.shape[0], -1)
-    return np.asarray(out).reshape((out_len,) + a.shape[1:])
+@lru_cache(maxsize=16)
+def _typed_resize_matrix(in_len: int, out_len: int, dtype: str) -> sp.csr_matrix:
+    return _resize_matrix(in_len, out_len).astype(dtype)
+
+
+def _resize_axis0(a: np.ndarray, out_len: int, dtype: type = np.float64) -> np.ndarray:
+    """The resize along the rows, in ``dtype`` (a uint8 image is read as it is)."""
+    m = _typed_resize_matrix(a.shape[0], out_len, np.dtype(dtype).str)
+    out = sparse_rows(m.indptr, m.indices, m.data, a.reshape(a.shape[0], -1), out_len)
+    return out.reshape((out_len,) + a.shape[1:])
 
 
 def imresize_bicubic(image: np.ndarray, out_shape: tuple[int, int]) -> np.ndarray:
@@ -107,12 +110,12 @@ def imresize_bicubic(image: np.ndarray, out_shape: tuple[int, int]) -> np.ndarra
     is computed in float64.
     """
     is_u8 = image.dtype == np.uint8
-    a = image.astype(np.float32 if is_u8 else np.float64)
-    scales = [out_shape[0] / a.shape[0], out_shape[1] / a.shape[1]]
+    dtype = np.float32 if is_u8 else np.float64
+    scales = [out_shape[0] / image.shape[0], out_shape[1] / image.shape[1]]
     if scales[1] < scales[0]:  # columns first
-        a = _round_u8(_resize_axis1(a, out_shape[1]), is_u8)
-        return _as_output(_resize_axis0(a, out_shape[0]), is_u8)
-    a = _round_u8(_resize_axis0(a, out_shape[0]), is_u8)
+        a = _round_u8(_resize_axis1(image.astype(dtype), out_shape[1]), is_u8)
+        return _as_output(_resize_axis0(a, out_shape[0], dtype), is_u8)
+    a = _round_u8(_resize_axis0(image if is_u8 else image.astype(dtype, copy=False), out_shape[0], dtype), is_u8)
     return _as_output(_resize_axis1(a, out_shape[1]), is_u8)
 
 
@@ -149,7 +152,7 @@ def _resize_axis1(a: np.ndarray, out_len: int) -> np.ndarray:
     order, as channel by channel); the result is a strided view (``_as_output``
     makes it contiguous)."""
     if a.ndim == 2:  # (one plane: swapping its axes is as cheap)
-        return np.ascontiguousarray(_resize_axis0(np.ascontiguousarray(a.T), out_len).T)
+        return np.ascontiguousarray(_resize_axis0(np.ascontiguousarray(a.T), out_len, a.dtype).T)
     k = _interleaved_matrix(a.shape[1], out_len, a.shape[2], a.dtype.str)
     with np.errstate(invalid="ignore", over="ignore"):
         out = np.ascontiguousarray(a).reshape(a.shape[0], -1) @ k.T
