@@ -337,3 +337,29 @@ def test_sparse_rows_are_the_same_in_numba_and_numpy_with_infinities_spreading()
     a, b = both(kernels._sparse_rows_loop, kernels._sparse_rows_numpy, m.indptr, m.indices, m.data, disparity, 23)
     np.testing.assert_array_equal(a, b)
     assert np.isnan(a[:, 3]).any() or np.isinf(a[:, 3]).any()  # (0 * inf: the stored zeros spread it as NaN)
+
+
+def test_a_signal_while_numba_compiles_is_not_dropped(monkeypatch):
+    """numba compiles inside C callbacks, where ctypes prints and drops the exception
+    a signal handler raises: the kernels hold SIGINT and SIGTERM while a kernel is
+    first called and raise them once it is back."""
+    import ctypes
+    import os
+    import signal
+
+    callback = ctypes.CFUNCTYPE(None)(lambda: (os.kill(os.getpid(), signal.SIGINT), sum(range(1000)))[1] and None)
+
+    def compiling(*args):  # (a compilation: Python code called back from C)
+        callback()
+        return kernels._row_histograms_numpy(*args)
+
+    monkeypatch.setattr(kernels, "_compiled", lambda loop: compiling)
+    monkeypatch.setattr(kernels, "_CALLED", set())
+    values = np.zeros((3, 4), np.int32)
+    with pytest.raises(KeyboardInterrupt):
+        kernels.row_histograms(values, 2)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # (the handler is back)
+    assert "_row_histograms_loop" not in kernels._CALLED  # (an interrupted first call counts for none)
+    monkeypatch.setattr(kernels, "_compiled", lambda loop: kernels._row_histograms_numpy)
+    np.testing.assert_array_equal(kernels.row_histograms(values, 2), np.array([[4.0, 0.0]] * 3))
+    assert "_row_histograms_loop" in kernels._CALLED

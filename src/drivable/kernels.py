@@ -16,8 +16,11 @@ from __future__ import annotations
 
 import functools
 import os
+import signal
+import threading
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import cv2
 import numpy as np
@@ -52,10 +55,42 @@ _NOT_COMPILED: dict[str, str] = {}
 """Kernels numba failed to compile here (name -> why): their numpy twins serve instead."""
 
 
+_CALLED: set[str] = set()
+"""Kernels called in this process already (compiled, or loaded from the cache)."""
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """numba compiles a kernel, and loads it from its cache, inside C callbacks,
+    where an exception that a signal handler raises (Ctrl-C's KeyboardInterrupt,
+    SIGTERM's) is printed and dropped, and the program runs on.  SIGINT and SIGTERM
+    that arrive meanwhile are held, and raised again once the call is back."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # (signal handlers run in the main thread only)
+        return
+    held: list[int] = []
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    swapped = {s: h for s, h in previous.items() if callable(h)}  # (ignored and default actions stay)
+    for s in swapped:
+        signal.signal(s, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        for s, h in swapped.items():
+            signal.signal(s, h)
+        for s in held[:1]:
+            signal.raise_signal(s)
+
+
 def _run(loop: Callable, twin: Callable, *args):
     if numba_enabled() and loop.__name__ not in _NOT_COMPILED:
         try:
-            return _compiled(loop)(*args)
+            if loop.__name__ in _CALLED:
+                return _compiled(loop)(*args)
+            with _signals_held():
+                out = _compiled(loop)(*args)
+            _CALLED.add(loop.__name__)
+            return out
         except Exception as exc:  # (a numba that cannot compile a kernel here: its twin gives the same numbers)
             from numba.core.errors import NumbaError
 
