@@ -1,9 +1,9 @@
-"""Fused per-pixel kernels of the label generator's hot path, compiled with numba
-where it is installed (``pip install 'drivable[fast]'``), in numpy otherwise.
+"""The label generator's hot path in compiled kernels, numba where it is installed
+(``pip install 'drivable[fast]'``), numpy otherwise.
 
-Each kernel is a pair: a loop over the pixels, written for numba, that does in
-one pass what its numpy twin does in several passes over the image, and the
-numpy twin itself.  The two give the same numbers (the tests hold every pair to
+Each kernel is a pair: a loop, written for numba, that does in one pass over the
+pixels (or points) what its numpy twin does in several, and the numpy twin
+itself.  The two give the same numbers (the tests hold every pair to
 it): float32 operations in the same order, the same truncations.  numba is
 imported on the first call, not with the package; ``DRIVABLE_NUMBA=0`` in the
 environment keeps the numpy twins (for comparison, or where numba misbehaves).
@@ -25,7 +25,10 @@ from contextlib import contextmanager
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms", "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach", "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance", "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows"]
+__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
+    "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach",
+    "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance",
+    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows"]
 
 
 @functools.cache
@@ -83,6 +86,7 @@ def _signals_held() -> Iterator[None]:
 
 
 def _run(loop: Callable, twin: Callable, *args):
+    """``loop`` compiled, called on ``args``; its ``twin`` where numba is off or cannot compile it."""
     if numba_enabled() and loop.__name__ not in _NOT_COMPILED:
         try:
             if loop.__name__ in _CALLED:
@@ -128,14 +132,14 @@ def warm_up() -> None:
     round_half_up_u8(np.ones((4, 4, 3), np.float32))
     row_minmax(image)
     squared_distance(np.ones((4, 4, 3), np.float32), np.ones((4, 4, 3), np.float32))
-    float_table = np.ones(65536)
-    float_table.flags.writeable = False
     canny_maxima(np.ones((4, 4)), np.ones((4, 4)), np.ones((4, 4)), 0.1, 0.2)
     level_counts(np.ones((4, 4)), 63)
     within_row_bands(np.ones((4, 4), np.int32), np.zeros(4), np.ones(4))
     pointers, columns = np.array([0, 1], np.int32), np.zeros(1, np.int32)
     for rows, weights in ((np.ones((2, 6), np.uint8), np.ones(1, np.float32)), (np.ones((2, 6)), np.ones(1))):
         sparse_rows(pointers, columns, weights, rows, 1)  # (the resize's row pass of colour and of disparity)
+    float_table = np.ones(65536)
+    float_table.flags.writeable = False
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
         lookup_u16(float_table, depth)
 
