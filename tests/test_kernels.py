@@ -176,8 +176,10 @@ def test_the_drivable_and_closure_masks_are_the_same_in_numba_and_numpy():
 
 
 
-def test_a_kernel_numba_cannot_compile_falls_back_to_its_twin(monkeypatch):
+def test_a_kernel_numba_cannot_compile_falls_back_to_its_twin(monkeypatch, use_numba):
     from numba.core.errors import TypingError
+
+    use_numba(True)
 
     def refuses(*args):
         raise TypingError("no such type here")
@@ -339,7 +341,7 @@ def test_sparse_rows_are_the_same_in_numba_and_numpy_with_infinities_spreading()
     assert np.isnan(a[:, 3]).any() or np.isinf(a[:, 3]).any()  # (0 * inf: the stored zeros spread it as NaN)
 
 
-def test_a_signal_while_numba_compiles_is_not_dropped(monkeypatch):
+def test_a_signal_while_numba_compiles_is_not_dropped(monkeypatch, use_numba):
     """numba compiles inside C callbacks, where ctypes prints and drops the exception
     a signal handler raises: the kernels hold SIGINT and SIGTERM while a kernel is
     first called and raise them once it is back."""
@@ -353,6 +355,7 @@ def test_a_signal_while_numba_compiles_is_not_dropped(monkeypatch):
         callback()
         return kernels._row_histograms_numpy(*args)
 
+    use_numba(True)
     monkeypatch.setattr(kernels, "_compiled", lambda loop: compiling)
     monkeypatch.setattr(kernels, "_CALLED", set())
     values = np.zeros((3, 4), np.int32)
