@@ -9,7 +9,8 @@ imported on the first call, not with the package; ``DRIVABLE_NUMBA=0`` in the
 environment keeps the numpy twins (for comparison, or where numba misbehaves).
 Compiled kernels are cached on disk (numba's ``cache=True``), release the GIL
 (``nogil``) so that decoding threads run beside them, and use no threads of
-their own.  ``median`` is the one-partition median the fits and records share.
+their own.  ``median`` (one partition) and ``round_half_away`` (MATLAB's round) are
+the plain helpers the twins, the fits and the MATLAB ports share.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import cv2
 import numpy as np
 
 __all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
-    "robust_plane_fit", "hough_votes", "clipped_inside", "median", "ground_within", "closure_and_reach",
+    "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance",
     "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows"]
 
@@ -373,6 +374,16 @@ def median(values: np.ndarray) -> float:
     return 0.5 * (float(part[k - 1]) + float(part[k]))
 
 
+def round_half_away(x: np.ndarray | float) -> np.ndarray:
+    """MATLAB ``round``: halves go away from zero (numpy rounds them to even):
+    ``copysign(floor(|x| + 0.5), x)``, in one new array (NaN stays NaN)."""
+    x = np.asarray(x, dtype=np.float64)
+    out = np.abs(x, out=np.empty_like(x))
+    out += 0.5
+    np.floor(out, out=out)
+    return np.copysign(out, x, out=out)
+
+
 def robust_plane_fit(
     u: np.ndarray, v: np.ndarray, d: np.ndarray, *, iterations: int = 4, min_inlier: float = 0.3
 ) -> tuple[np.ndarray, float, int] | None:
@@ -413,11 +424,7 @@ def _hough_votes_loop(x, y, cos_t, sin_t, rho0, n_rho):
 def _hough_votes_numpy(x, y, cos_t, sin_t, rho0, n_rho):
     r = x[:, None] * cos_t[None, :] + y[:, None] * sin_t[None, :]
     r -= rho0
-    rounded = np.abs(r)
-    rounded += 0.5
-    np.floor(rounded, out=rounded)
-    np.copysign(rounded, r, out=rounded)
-    flat = rounded.astype(np.int64) + n_rho * np.arange(cos_t.size)[None, :]
+    flat = round_half_away(r).astype(np.int64) + n_rho * np.arange(cos_t.size)[None, :]
     return np.bincount(flat.ravel(), minlength=n_rho * cos_t.size).astype(np.int32).reshape(cos_t.size, n_rho).T
 
 
@@ -609,10 +616,7 @@ def _rounded_disparity_loop(d):
 def _rounded_disparity_numpy(d):
     d = d.copy()
     d[np.isinf(d)] = 0.0
-    rounded = np.abs(d)
-    rounded += 0.5
-    np.floor(rounded, out=rounded)
-    np.copysign(rounded, d, out=rounded)
+    rounded = round_half_away(d)
     rounded[np.isnan(d)] = -1
     disparity = d.astype(np.float32)
     with np.errstate(invalid="ignore"):

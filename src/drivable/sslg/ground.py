@@ -123,6 +123,7 @@ def fit_ground_plane(
     (a, b, c), sigma, inliers = fit
     return GroundPlane(float(a), float(b), float(c), sigma, inliers * stride * stride)
 
+
 def height_above_ground(disparity: np.ndarray, ground_disparity: np.ndarray, camera_height_mm: float) -> np.ndarray:
     """Metric height (mm) of every pixel above the ground plane; NaN where depth is invalid.
 

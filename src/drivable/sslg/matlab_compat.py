@@ -16,7 +16,9 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from ..kernels import canny_maxima, hough_votes, label_lookup, level_counts, round_half_up_u8, row_minmax, sparse_rows, window_sums
+from ..kernels import (  # (round_half_away: MATLAB's round, shared with the kernels' numpy twins)
+    canny_maxima, hough_votes, label_lookup, level_counts, round_half_away, round_half_up_u8, row_minmax, sparse_rows, window_sums,
+)
 
 __all__ = [
     "round_half_away",
@@ -31,16 +33,6 @@ __all__ = [
     "medfilt2_binary",
     "rgb2lab",
 ]
-
-
-def round_half_away(x: np.ndarray | float) -> np.ndarray:
-    """MATLAB ``round``: halves go away from zero (numpy rounds them to even):
-    ``copysign(floor(|x| + 0.5), x)``, in one new array (NaN stays NaN)."""
-    x = np.asarray(x, dtype=np.float64)
-    out = np.abs(x, out=np.empty_like(x))
-    out += 0.5
-    np.floor(out, out=out)
-    return np.copysign(out, x, out=out)
 
 
 # --------------------------------------------------------------------------- imresize

@@ -254,11 +254,11 @@ def _ground_profile_lift(disparity: np.ndarray, plane: GroundPlane, fb: float, d
     pixel's disparity ``d`` (in ``PROFILE_LUT_STEP`` steps; entry 0 for no depth)
     that raises the plane's ``d_g`` to the bent ground's, with ``P(Z)`` the
     slope-limited profile of :func:`~drivable.sslg.ground.ground_profile` (taken
-    on every ``PROFILE_STEP``-th pixel per axis); None where the ground does not bend.  The heights
-    above the bent ground (:func:`~drivable.kernels.ground_and_height`) are
-    the plane's minus ``P(Z)``, and the trusted range and the holes are judged on
-    it too.  A function of the pixel's disparity alone, looked up (no division
-    per pixel)."""
+    on every ``PROFILE_STEP``-th pixel per axis); None where the ground does not
+    bend.  The heights above the bent ground
+    (:func:`~drivable.kernels.ground_and_height`) are the plane's minus ``P(Z)``,
+    and the trusted range and the holes are judged on it too.  A function of the
+    pixel's disparity alone, looked up (no division per pixel)."""
     step = PROFILE_STEP
     sub = disparity[::step, ::step]
     sub_height = height_above_ground(sub, plane.disparity(disparity.shape, step), camera_height_mm)

@@ -17,6 +17,8 @@ from .params import DEFAULT, SSLGParams
 
 __all__ = ["PreparedFrame", "prepare_frame"]
 
+ALL_INVALID = "all depth is invalid (0 or beyond the camera's range)"
+
 
 @dataclass
 class PreparedFrame:
@@ -57,12 +59,12 @@ def _prepare_fast(rgb: np.ndarray, depth: np.ndarray, camera: CameraModel, geome
     if depth_p.dtype == np.uint16:  # (two table lookups per pixel)
         disparity, d_int, top = lookup_depth(depth_p, *_lookup_tables(camera))
         if top < 0:
-            raise FrameError("all depth is invalid (0 or beyond the camera's range)")
+            raise FrameError(ALL_INVALID)
         return PreparedFrame(rgb_p, disparity, d_int)
     disparity = camera.disparity_from_depth(depth_p)
     invalid = disparity == 0
     if invalid.all():
-        raise FrameError("all depth is invalid (0 or beyond the camera's range)")
+        raise FrameError(ALL_INVALID)
     d_int = (disparity + 0.5).astype(np.int32)
     d_int[invalid] = -1
     disparity[invalid] = np.nan
@@ -87,7 +89,7 @@ def _prepare_matlab(rgb: np.ndarray, depth: np.ndarray, valid: np.ndarray | None
     if depth.dtype == np.uint16:  # (the same float64 quotients, by table)
         disp_full, any_valid = lookup_u16(_matlab_disparity_table(camera), depth)
         if not any_valid:
-            raise FrameError("all depth is invalid (0 or beyond the camera's range)")
+            raise FrameError(ALL_INVALID)
     else:
         with np.errstate(divide="ignore"):
             disp_full = np.where(valid, camera.fb / depth.astype(np.float64), np.inf)
@@ -125,7 +127,7 @@ def prepare_frame(
         return _prepare_fast(rgb, depth, camera, geometry)
     valid = None if params.resize == "matlab" and depth.dtype == np.uint16 else camera.valid_depth(depth)  # (its table says)
     if valid is not None and not valid.any():
-        raise FrameError("all depth is invalid (0 or beyond the camera's range)")
+        raise FrameError(ALL_INVALID)
     prepare = _prepare_matlab if params.resize == "matlab" else _prepare_area
     frame = prepare(rgb, depth, valid, camera, geometry)
     if not np.isfinite(frame.disparity).any():
