@@ -26,7 +26,6 @@ import argparse  # noqa: E402
 import platform  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
-from contextlib import contextmanager  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
@@ -82,22 +81,6 @@ def decode_times(refs, repeats: int) -> dict[str, float]:
     return out
 
 
-@contextmanager
-def numpy_twins():
-    """The numpy twins of the compiled kernels inside the block (``DRIVABLE_NUMBA=0``)."""
-    saved = os.environ.get("DRIVABLE_NUMBA")
-    os.environ["DRIVABLE_NUMBA"] = "0"
-    kernels.numba_enabled.cache_clear()
-    try:
-        yield
-    finally:
-        if saved is None:
-            del os.environ["DRIVABLE_NUMBA"]
-        else:
-            os.environ["DRIVABLE_NUMBA"] = saved
-        kernels.numba_enabled.cache_clear()
-
-
 def _timed(frame, params) -> tuple[float, dict]:
     t = time.perf_counter()
     result = generate_label(*frame, params)
@@ -126,7 +109,7 @@ def stage_times(frames, modes, repeats: int, twins: bool) -> tuple[dict, dict]:
                 for k, v in stages.items():
                     per_stage.setdefault(k, []).append(v)
                 if twins:
-                    with numpy_twins():
+                    with kernels.numba_switched(False):
                         best_twins[i] = min(best_twins[i], _timed(f, params)[0])
         for k, v in per_stage.items():
             stage_rows.setdefault(k, {})[mode] = float(np.median(v))

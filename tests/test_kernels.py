@@ -3,6 +3,8 @@ with and without them."""
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -15,15 +17,10 @@ numba = pytest.importorskip("numba", reason="the compiled kernels need numba (pi
 
 
 @pytest.fixture
-def use_numba(monkeypatch):
+def use_numba():
     """Call ``use_numba(True/False)`` to switch the kernels for the rest of the test."""
-
-    def switch(on: bool) -> None:
-        monkeypatch.setenv("DRIVABLE_NUMBA", "1" if on else "0")
-        kernels.numba_enabled.cache_clear()
-
-    yield switch
-    kernels.numba_enabled.cache_clear()
+    with contextlib.ExitStack() as stack:
+        yield lambda on: stack.enter_context(kernels.numba_switched(on))
 
 
 def both(loop, twin, *args):
@@ -65,13 +62,10 @@ def test_ground_and_height_knows_the_answer_on_a_tilted_plane():
     ground = np.float32(0.02) * cols + np.float32(0.3) * rows + np.float32(2.0)
     for on in (True, False):
         for d, expected in ((ground, 0.0), (2 * ground, 300.0)):
-            kernels.numba_enabled.cache_clear()
-            with pytest.MonkeyPatch.context() as mp:
-                mp.setenv("DRIVABLE_NUMBA", "1" if on else "0")
+            with kernels.numba_switched(on):
                 g, h = kernels.ground_and_height(d, plane, 600.0)
             np.testing.assert_allclose(g, ground, atol=1e-5)
             np.testing.assert_allclose(h, expected, atol=1e-3)
-    kernels.numba_enabled.cache_clear()
 
 
 def test_lookup_depth_is_the_same_in_numba_and_numpy():

@@ -26,7 +26,7 @@ from contextlib import contextmanager
 import cv2
 import numpy as np
 
-__all__ = ["numba_enabled", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
+__all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance",
     "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows"]
@@ -42,6 +42,23 @@ def numba_enabled() -> bool:
     except ImportError:
         return False
     return True
+
+
+@contextmanager
+def numba_switched(on: bool) -> Iterator[None]:
+    """The compiled kernels (``on``) or their numpy twins inside the block, whatever
+    ``DRIVABLE_NUMBA`` said before (for comparisons in one process)."""
+    saved = os.environ.get("DRIVABLE_NUMBA")
+    os.environ["DRIVABLE_NUMBA"] = "1" if on else "0"
+    numba_enabled.cache_clear()
+    try:
+        yield
+    finally:
+        if saved is None:
+            del os.environ["DRIVABLE_NUMBA"]
+        else:
+            os.environ["DRIVABLE_NUMBA"] = saved
+        numba_enabled.cache_clear()
 
 
 @functools.cache
