@@ -105,25 +105,25 @@ def imresize_bicubic(image: np.ndarray, out_shape: tuple[int, int]) -> np.ndarra
     dtype = np.float32 if is_u8 else np.float64
     scales = [out_shape[0] / image.shape[0], out_shape[1] / image.shape[1]]
     if scales[1] < scales[0]:  # columns first
-        a = _round_u8(_resize_axis1(image.astype(dtype), out_shape[1]), is_u8)
+        a = _resize_axis1(image if is_u8 else image.astype(dtype, copy=False), out_shape[1], dtype, last=False)
         return _as_output(_resize_axis0(a, out_shape[0], dtype), is_u8)
     a = _round_u8(_resize_axis0(image if is_u8 else image.astype(dtype, copy=False), out_shape[0], dtype), is_u8)
-    return _as_output(_resize_axis1(a, out_shape[1]), is_u8)
+    return _resize_axis1(a, out_shape[1], dtype, last=True)
 
 
 def _round_u8(a: np.ndarray, is_u8: bool) -> np.ndarray:
     """After the first pass, uint8 input is rounded half up and saturated (in place)."""
-    return round_half_up_u8(np.ascontiguousarray(a)) if is_u8 else a  # (after the column pass: its copy for the row pass)
+    return round_half_up_u8(a) if is_u8 else a
 
 
 def _as_output(a: np.ndarray, is_u8: bool) -> np.ndarray:
     """After the last pass: uint8 input rounded half up and saturated (``floor(a + 0.5)``
-    is the truncation of ``a + 0.5`` once that is clipped to 0..255)."""
+    is the truncation of ``a + 0.5`` once that is clipped to 0..255), in place."""
     if not is_u8:
-        return np.ascontiguousarray(a)
+        return a
     np.add(a, np.float32(0.5), out=a)
     np.clip(a, 0, 255, out=a)
-    return a.astype(np.uint8, order="C")  # (a compiled loop is no faster: the transposition is the cost)
+    return a.astype(np.uint8)
 
 
 @lru_cache(maxsize=16)
@@ -132,23 +132,27 @@ def _interleaved_matrix(in_len: int, out_len: int, channels: int, dtype: str) ->
     (``H x W*channels``): ``kron(M, I)``, each output's taps in ``M``'s order, its
     stored zeros kept (as :func:`_resize_matrix`'s)."""
     m = _resize_matrix(in_len, out_len).astype(dtype)
+    if channels == 1:
+        return m
     k = sp.kron(m, sp.identity(channels, dtype=dtype, format="csr"), format="csr")
     k.sort_indices()
     assert k.nnz == m.nnz * channels
     return k
 
 
-def _resize_axis1(a: np.ndarray, out_len: int) -> np.ndarray:
-    """The resize along the columns: one sparse product of the image's rows with
-    the interleaved matrix, every channel at once (the same sums, in the same
-    order, as channel by channel); the result is a strided view (``_as_output``
-    makes it contiguous)."""
-    if a.ndim == 2:  # (one plane: swapping its axes is as cheap)
-        return np.ascontiguousarray(_resize_axis0(np.ascontiguousarray(a.T), out_len, a.dtype).T)
-    k = _interleaved_matrix(a.shape[1], out_len, a.shape[2], a.dtype.str)
-    with np.errstate(invalid="ignore", over="ignore"):
-        out = np.ascontiguousarray(a).reshape(a.shape[0], -1) @ k.T
-    return np.asarray(out).reshape(a.shape[0], out_len, a.shape[2])
+def _resize_axis1(a: np.ndarray, out_len: int, dtype: type, last: bool) -> np.ndarray:
+    """The resize along the columns, every channel at once: the image's columns
+    become rows (OpenCV's transposition, in cache-sized blocks), the row pass runs
+    over them with the interleaved matrix (the same sums, in the same order, as
+    channel by channel), the uint8 rounding (after the ``last`` pass or between
+    the two) is done on that, and it is transposed back."""
+    h, channels = a.shape[0], 1 if a.ndim == 2 else a.shape[2]
+    k = _interleaved_matrix(a.shape[1], out_len, channels, np.dtype(dtype).str)
+    columns = cv2.transpose(np.ascontiguousarray(a).reshape(h, -1))
+    out = sparse_rows(k.indptr, k.indices, k.data, columns, out_len * channels)
+    if dtype == np.float32:  # (a uint8 image)
+        out = _as_output(out, True) if last else _round_u8(out, True)
+    return cv2.transpose(out).reshape((h, out_len) + a.shape[2:])
 
 
 # --------------------------------------------------------------------------- Canny
