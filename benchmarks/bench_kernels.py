@@ -28,7 +28,7 @@ from drivable.dataset import example_data_dir, list_frames, read_depth, read_rgb
 from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E402
 from drivable import kernels  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
-from drivable.sslg.matlab_compat import _BWAREA_LUT, _resize_axis0, _resize_matrix  # noqa: E402
+from drivable.sslg.matlab_compat import _BWAREA_LUT, _interleaved_matrix, _resize_axis0, _resize_matrix  # noqa: E402
 from drivable.sslg.prepare import _lookup_tables, _matlab_disparity_table  # noqa: E402
 from drivable.sslg.rgb_anomaly import lab_image  # noqa: E402
 
@@ -52,7 +52,6 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
     theta = np.deg2rad(np.arange(-90.0, 90.0))
     q = int(np.ceil(np.hypot(*bw.shape)))
     a50, dmin = np.float32(50.0), np.float32(8.0)
-    crop_rows = _resize_axis0(GMRPD_GEOMETRY.crop(rgb), GMRPD_GEOMETRY.proc_height, np.float32)  # (reference mode's colour resize)
     return {
         "ground_and_height": (kernels._ground_and_height_loop, kernels._ground_and_height_numpy,
                               d, along, down, np.linspace(0, 0.2, 4000).astype(np.float32), np.float32(50.0), np.float32(800.0)),
@@ -71,7 +70,6 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "rounded_disparity": (kernels._rounded_disparity_loop, kernels._rounded_disparity_numpy,
                               np.where(np.isfinite(d), d, np.inf).astype(np.float64)),
         "window_sums": (kernels._window_sums_loop, kernels._window_sums_numpy, *outer_boundaries(res.drivable), _BWAREA_LUT),
-        "round_half_up_u8": (kernels._round_half_up_u8_loop, kernels._round_half_up_u8_numpy, crop_rows),
         "row_minmax": (kernels._row_minmax_loop, kernels._row_minmax_numpy, np.where(region, res.rgb_anomaly_original, np.float32(0))),
         "squared_distance": (kernels._squared_distance_loop, kernels._squared_distance_numpy, *lab_and_blur(res.frame.rgb)),
         "lookup_u16": (kernels._lookup_u16_loop, kernels._lookup_u16_numpy,
@@ -81,13 +79,22 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "within_row_bands": (kernels._within_row_bands_loop, kernels._within_row_bands_numpy, res.frame.disparity_int,
                              *(np.linspace(5, 60, d.shape[0]) + k for k in (-3.0, 3.0))),
         "sparse_rows": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *row_pass(GMRPD_GEOMETRY.crop(rgb))),
+        "sparse_rows, columns": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *column_pass(GMRPD_GEOMETRY.crop(rgb))),
     }
 
 
 def row_pass(image: np.ndarray) -> tuple:
-    """Reference mode's row pass of the colour crop: its matrix and the crop's rows, as uint8."""
+    """Reference mode's row pass of the colour crop: its matrix and the crop's rows, read
+    where they lie, as uint8, rounded to uint8 (as MATLAB rounds after each pass)."""
     m = _resize_matrix(image.shape[0], GMRPD_GEOMETRY.proc_height).astype(np.float32)
-    return m.indptr, m.indices, m.data, np.ascontiguousarray(image.reshape(image.shape[0], -1)), GMRPD_GEOMETRY.proc_height
+    return m.indptr, m.indices, m.data, image.reshape(image.shape[0], -1), GMRPD_GEOMETRY.proc_height, True
+
+
+def column_pass(image: np.ndarray) -> tuple:
+    """Its column pass: the interleaved matrix over the row pass's columns (transposed)."""
+    rows = _resize_axis0(image, GMRPD_GEOMETRY.proc_height, np.float32)
+    k = _interleaved_matrix(image.shape[1], GMRPD_GEOMETRY.proc_width, 3, np.dtype(np.float32).str)
+    return k.indptr, k.indices, k.data, cv2.transpose(rows.reshape(rows.shape[0], -1)), k.shape[0], True
 
 
 def canny_gradients(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -255,13 +255,6 @@ def test_window_sums_are_the_same_in_numba_and_numpy_and_measure_bwarea():
     assert kernels.window_sums(square, 1, mc._BWAREA_LUT)[1] == 16.0  # (bwarea of a 4x4 square)
 
 
-def test_the_uint8_rounding_is_the_same_in_numba_and_numpy():
-    a = (np.random.default_rng(16).random((30, 40, 3)) * 300 - 20).astype(np.float32)
-    a[0, 0, :] = [0.5, 1.5, 254.5]
-    np.testing.assert_array_equal(kernels._compiled(kernels._round_half_up_u8_loop)(a.copy()), kernels._round_half_up_u8_numpy(a.copy()))
-    assert kernels.round_half_up_u8(a.copy())[0, 0].tolist() == [1.0, 2.0, 255.0]  # (halves up, saturated)
-
-
 def test_row_minmax_is_the_same_in_numba_and_numpy():
     x = (np.random.default_rng(17).random((30, 40)) * 900).astype(np.float32)
     x[3] = 7.0  # (a flat row: 0)
@@ -325,14 +318,21 @@ def test_sparse_rows_are_the_same_in_numba_and_numpy_with_infinities_spreading()
     m = mc._resize_matrix(37, 23)
     rng = np.random.default_rng(22)
     colour = rng.integers(0, 256, (37, 15)).astype(np.uint8)
-    a, b = both(kernels._sparse_rows_loop, kernels._sparse_rows_numpy, m.indptr, m.indices, m.data.astype(np.float32), colour, 23)
-    np.testing.assert_array_equal(a, b)
-    assert a.dtype == np.float32
+    weights = m.data.astype(np.float32)
+    a, b = both(kernels._sparse_rows_loop, kernels._sparse_rows_numpy, m.indptr, m.indices, weights, colour, 23, False)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[0].dtype == np.float32
+    rounded = kernels.sparse_rows(m.indptr, m.indices, weights, colour, 23, to_uint8=True)  # (MATLAB's rounding of a pass)
+    np.testing.assert_array_equal(rounded, np.clip(np.floor(a[0] + np.float32(0.5)), 0, 255).astype(np.uint8))
+    sharp = np.where(colour > 128, 255, 0).astype(np.uint8)[:, 2:]  # (overshoots past 0 and 255: saturated; a crop's rows)
+    a, b = both(kernels._sparse_rows_loop, kernels._sparse_rows_numpy, m.indptr, m.indices, weights, sharp, 23, True)
+    np.testing.assert_array_equal(a[1], b[1])
+    assert a[1].dtype == np.uint8 and {0, 255} <= set(np.unique(a[1]).tolist())
     disparity = rng.uniform(1, 60, (37, 15))
     disparity[10, 3] = np.inf
-    a, b = both(kernels._sparse_rows_loop, kernels._sparse_rows_numpy, m.indptr, m.indices, m.data, disparity, 23)
-    np.testing.assert_array_equal(a, b)
-    assert np.isnan(a[:, 3]).any() or np.isinf(a[:, 3]).any()  # (0 * inf: the stored zeros spread it as NaN)
+    a, b = both(kernels._sparse_rows_loop, kernels._sparse_rows_numpy, m.indptr, m.indices, m.data, disparity, 23, False)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert np.isnan(a[0][:, 3]).any() or np.isinf(a[0][:, 3]).any()  # (0 * inf: the stored zeros spread it as NaN)
 
 
 def test_a_signal_while_numba_compiles_is_not_dropped(monkeypatch, use_numba):

@@ -28,7 +28,7 @@ import numpy as np
 
 __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
-    "label_lookup", "rounded_disparity", "window_sums", "round_half_up_u8", "row_minmax", "squared_distance",
+    "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
     "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows"]
 
 
@@ -147,15 +147,15 @@ def warm_up() -> None:
     label_lookup(np.zeros(2, bool), np.zeros((4, 4), np.int32))
     rounded_disparity(np.ones((4, 4)))
     window_sums(np.zeros((4, 4), np.int32), 1, np.zeros(16))
-    round_half_up_u8(np.ones((4, 4, 3), np.float32))
     row_minmax(image)
     squared_distance(np.ones((4, 4, 3), np.float32), np.ones((4, 4, 3), np.float32))
     canny_maxima(np.ones((4, 4)), np.ones((4, 4)), np.ones((4, 4)), 0.1, 0.2)
     level_counts(np.ones((4, 4)), 63)
     within_row_bands(np.ones((4, 4), np.int32), np.zeros(4), np.ones(4))
     pointers, columns = np.array([0, 1], np.int32), np.zeros(1, np.int32)
-    for rows, weights in ((np.ones((2, 6), np.uint8), np.ones(1, np.float32)), (np.ones((2, 6)), np.ones(1))):
-        sparse_rows(pointers, columns, weights, rows, 1)  # (the resize's row pass of colour and of disparity)
+    for rows, weights, to_uint8 in ((np.ones((2, 6), np.uint8), np.ones(1, np.float32), True), (np.ones((2, 6)), np.ones(1), False)):
+        sparse_rows(pointers, columns, weights, rows, 1, to_uint8)  # (the resize's passes over colour and over disparity)
+        sparse_rows(pointers, columns, weights, rows[:, 1:], 1, to_uint8)  # (over a crop: rows where they lie)
     float_table = np.ones(65536)
     float_table.flags.writeable = False
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
@@ -696,36 +696,6 @@ def window_sums(labels: np.ndarray, n_labels: int, weights: np.ndarray) -> np.nd
     return _run(_window_sums_loop, _window_sums_numpy, labels, int(n_labels), weights)
 
 
-# --- MATLAB's uint8 rounding of a resized image ---------------------------------------------------
-
-
-def _round_half_up_u8_loop(a):
-    flat = a.reshape(-1)  # (contiguous: a view)
-    half, top = np.float32(0.5), np.float32(255.0)
-    for i in range(flat.size):
-        flat[i] = min(max(np.floor(flat[i] + half), np.float32(0.0)), top)
-    return a
-
-
-def _round_half_up_u8_numpy(a):
-    np.add(a, np.float32(0.5), out=a)
-    np.floor(a, out=a)
-    np.clip(a, 0, 255, out=a)
-    return a
-
-
-def round_half_up_u8(a: np.ndarray) -> np.ndarray:
-    """``clip(floor(a + 0.5), 0, 255)`` in place, on a C-contiguous float32 array
-    (MATLAB's rounding of a uint8 image between the resize's passes); returns ``a``.
-
-    >>> round_half_up_u8(np.array([-3.0, 0.5, 1.49, 254.6, 300.0], np.float32)).tolist()
-    [0.0, 1.0, 1.0, 255.0, 255.0]
-    """
-    if a.dtype != np.float32 or not a.flags.c_contiguous or not a.flags.writeable:
-        raise ValueError("round_half_up_u8 works in place on a writeable C-contiguous float32 array")
-    return _run(_round_half_up_u8_loop, _round_half_up_u8_numpy, a)
-
-
 # --- every row min-max normalised (MATLAB's mapminmax) --------------------------------------------
 
 
@@ -977,41 +947,63 @@ def within_row_bands(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.n
     return _run(_within_row_bands_loop, _within_row_bands_numpy, values, lo, hi)
 
 
-# --- a sparse matrix times the rows of an image (the resize's row pass) ------------------------------
+# --- a sparse matrix times the rows of an image (the resize's passes) --------------------------------
 
 
-def _sparse_rows_loop(indptr, indices, data, a, out_rows):
+def _sparse_rows_loop(indptr, indices, data, a, out_rows, to_uint8):
     n = a.shape[1]
-    out = np.zeros((out_rows, n), data.dtype)
+    out = np.zeros((0 if to_uint8 else out_rows, n), data.dtype)
+    rounded = np.empty((out_rows if to_uint8 else 0, n), np.uint8)
+    row = np.zeros(n, data.dtype)  # (rounded: the sums of one row at a time)
+    half, top = data.dtype.type(0.5), data.dtype.type(255.0)
     for i in range(out_rows):
-        o = out[i]
+        o = row if to_uint8 else out[i]
+        if to_uint8:
+            o[:] = 0
         for jj in range(indptr[i], indptr[i + 1]):
             w = data[jj]
             src = a[indices[jj]]
             for k in range(n):
                 o[k] += w * src[k]  # (in the weights' type: a uint8 row is converted exactly)
-    return out
+        if to_uint8:
+            r = rounded[i]
+            for k in range(n):
+                r[k] = np.uint8(min(max(np.floor(o[k] + half), data.dtype.type(0.0)), top))
+    return out, rounded
 
 
-def _sparse_rows_numpy(indptr, indices, data, a, out_rows):
+def _sparse_rows_numpy(indptr, indices, data, a, out_rows, to_uint8):
     import scipy.sparse as sp
 
     m = sp.csr_matrix((data, indices, indptr), shape=(out_rows, a.shape[0]))
     with np.errstate(invalid="ignore", over="ignore"):
-        return np.asarray(m @ a.astype(data.dtype, copy=False))
+        out = np.asarray(m @ a.astype(data.dtype, copy=False))
+    if not to_uint8:
+        return out, np.empty((0, a.shape[1]), np.uint8)
+    np.add(out, data.dtype.type(0.5), out=out)
+    np.floor(out, out=out)
+    np.clip(out, 0, 255, out=out)
+    return out[:0], out.astype(np.uint8)
 
 
-def sparse_rows(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, a: np.ndarray, out_rows: int) -> np.ndarray:
+def sparse_rows(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, a: np.ndarray, out_rows: int,
+                to_uint8: bool = False) -> np.ndarray:
     """``M @ a`` for a CSR matrix ``M`` (``indptr``, ``indices``, ``data``; indices
     sorted) and a 2-D array ``a`` (uint8 or float), in the weights' float type:
     each output row summed over its entries in their order from 0, as scipy's
-    product does (0 * inf is NaN: stored zeros count).
+    product does (0 * inf is NaN: stored zeros count).  ``to_uint8`` returns
+    ``clip(floor(M @ a + 0.5), 0, 255)`` as uint8 (MATLAB's rounding of a resized
+    uint8 image) instead.
 
     >>> sparse_rows(np.array([0, 2], np.int32), np.array([0, 1], np.int32), np.array([0.5, 0.25], np.float32), np.array([[2, 4], [8, 8]], np.uint8), 1).tolist()
     [[3.0, 4.0]]
+    >>> sparse_rows(np.array([0, 1], np.int32), np.array([0], np.int32), np.array([1.25], np.float32), np.array([[2, 250]], np.uint8), 1, True).tolist()
+    [[3, 255]]
     """
-    a = np.ascontiguousarray(a)
     if a.ndim != 2 or indptr.shape != (out_rows + 1,) or (indices.size and (indices.min() < 0 or indices.max() >= a.shape[0])):
         raise ValueError("sparse_rows: a 2-D array and a CSR matrix of out_rows rows over its rows")
-    return _run(_sparse_rows_loop, _sparse_rows_numpy, np.ascontiguousarray(indptr, np.int32),
-                np.ascontiguousarray(indices, np.int32), np.ascontiguousarray(data), a, int(out_rows))
+    if a.strides[1] != a.itemsize:
+        a = np.ascontiguousarray(a)  # (rows each contiguous, as a crop's are, are read where they lie)
+    out, rounded = _run(_sparse_rows_loop, _sparse_rows_numpy, np.ascontiguousarray(indptr, np.int32),
+                        np.ascontiguousarray(indices, np.int32), np.ascontiguousarray(data), a, int(out_rows), bool(to_uint8))
+    return rounded if to_uint8 else out

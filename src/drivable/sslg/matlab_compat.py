@@ -17,7 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..kernels import (  # (round_half_away: MATLAB's round, shared with the kernels' numpy twins)
-    canny_maxima, hough_votes, label_lookup, level_counts, round_half_away, round_half_up_u8, row_minmax, sparse_rows, window_sums,
+    canny_maxima, hough_votes, label_lookup, level_counts, round_half_away, row_minmax, sparse_rows, window_sums,
 )
 
 __all__ = [
@@ -84,10 +84,11 @@ def _typed_resize_matrix(in_len: int, out_len: int, dtype: str) -> sp.csr_matrix
     return _resize_matrix(in_len, out_len).astype(dtype)
 
 
-def _resize_axis0(a: np.ndarray, out_len: int, dtype: type = np.float64) -> np.ndarray:
-    """The resize along the rows, in ``dtype`` (a uint8 image is read as it is)."""
+def _resize_axis0(a: np.ndarray, out_len: int, dtype: type) -> np.ndarray:
+    """The resize along the rows, in ``dtype``; a uint8 image is read as it is and
+    comes back rounded half up and saturated, as MATLAB rounds after each pass."""
     m = _typed_resize_matrix(a.shape[0], out_len, np.dtype(dtype).str)
-    out = sparse_rows(m.indptr, m.indices, m.data, a.reshape(a.shape[0], -1), out_len)
+    out = sparse_rows(m.indptr, m.indices, m.data, a.reshape(a.shape[0], -1), out_len, to_uint8=a.dtype == np.uint8)
     return out.reshape((out_len,) + a.shape[1:])
 
 
@@ -97,33 +98,15 @@ def imresize_bicubic(image: np.ndarray, out_shape: tuple[int, int]) -> np.ndarra
     Rows are resized first, then columns (MATLAB resizes the dimension that
     shrinks most first; for equal factors, rows first).  Arithmetic is IEEE, so
     an infinite input spreads to its neighbourhood as +-inf or NaN exactly as in
-    MATLAB.  uint8 input is rounded and saturated after each pass (computed in
-    float32, which changes a handful of pixels by one grey level); other input
-    is computed in float64.
+    MATLAB.  uint8 input is rounded half up and saturated after each pass
+    (computed in float32, which changes a handful of pixels by one grey level);
+    other input is computed in float64.
     """
-    is_u8 = image.dtype == np.uint8
-    dtype = np.float32 if is_u8 else np.float64
-    scales = [out_shape[0] / image.shape[0], out_shape[1] / image.shape[1]]
-    if scales[1] < scales[0]:  # columns first
-        a = _resize_axis1(image if is_u8 else image.astype(dtype, copy=False), out_shape[1], dtype, last=False)
-        return _as_output(_resize_axis0(a, out_shape[0], dtype), is_u8)
-    a = _round_u8(_resize_axis0(image if is_u8 else image.astype(dtype, copy=False), out_shape[0], dtype), is_u8)
-    return _resize_axis1(a, out_shape[1], dtype, last=True)
-
-
-def _round_u8(a: np.ndarray, is_u8: bool) -> np.ndarray:
-    """After the first pass, uint8 input is rounded half up and saturated (in place)."""
-    return round_half_up_u8(a) if is_u8 else a
-
-
-def _as_output(a: np.ndarray, is_u8: bool) -> np.ndarray:
-    """After the last pass: uint8 input rounded half up and saturated (``floor(a + 0.5)``
-    is the truncation of ``a + 0.5`` once that is clipped to 0..255), in place."""
-    if not is_u8:
-        return a
-    np.add(a, np.float32(0.5), out=a)
-    np.clip(a, 0, 255, out=a)
-    return a.astype(np.uint8)
+    dtype = np.float32 if image.dtype == np.uint8 else np.float64
+    a = image if image.dtype == np.uint8 else image.astype(dtype, copy=False)
+    if out_shape[1] / image.shape[1] < out_shape[0] / image.shape[0]:  # columns first
+        return _resize_axis0(_resize_axis1(a, out_shape[1], dtype), out_shape[0], dtype)
+    return _resize_axis1(_resize_axis0(a, out_shape[0], dtype), out_shape[1], dtype)
 
 
 @lru_cache(maxsize=16)
@@ -140,18 +123,15 @@ def _interleaved_matrix(in_len: int, out_len: int, channels: int, dtype: str) ->
     return k
 
 
-def _resize_axis1(a: np.ndarray, out_len: int, dtype: type, last: bool) -> np.ndarray:
+def _resize_axis1(a: np.ndarray, out_len: int, dtype: type) -> np.ndarray:
     """The resize along the columns, every channel at once: the image's columns
     become rows (OpenCV's transposition, in cache-sized blocks), the row pass runs
     over them with the interleaved matrix (the same sums, in the same order, as
-    channel by channel), the uint8 rounding (after the ``last`` pass or between
-    the two) is done on that, and it is transposed back."""
+    channel by channel; uint8 rounded as there), and the result is transposed back."""
     h, channels = a.shape[0], 1 if a.ndim == 2 else a.shape[2]
     k = _interleaved_matrix(a.shape[1], out_len, channels, np.dtype(dtype).str)
     columns = cv2.transpose(np.ascontiguousarray(a).reshape(h, -1))
-    out = sparse_rows(k.indptr, k.indices, k.data, columns, out_len * channels)
-    if dtype == np.float32:  # (a uint8 image)
-        out = _as_output(out, True) if last else _round_u8(out, True)
+    out = sparse_rows(k.indptr, k.indices, k.data, columns, out_len * channels, to_uint8=a.dtype == np.uint8)
     return cv2.transpose(out).reshape((h, out_len) + a.shape[2:])
 
 
