@@ -29,7 +29,7 @@ from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E4
 from drivable import kernels  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
 from drivable.sslg.matlab_compat import _BWAREA_LUT, _interleaved_matrix, _resize_axis0, _resize_matrix  # noqa: E402
-from drivable.sslg.prepare import _lookup_tables, _matlab_disparity_table  # noqa: E402
+from drivable.sslg.prepare import _lookup_tables, _matlab_disparity_table, _nearest_indices  # noqa: E402
 from drivable.sslg.rgb_anomaly import lab_image  # noqa: E402
 
 
@@ -40,8 +40,8 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
     res = generate_label(rgb, depth, params_for_mode("default"))
     d, h, region = res.frame.disparity, res.height_mm, res.anomaly_region
     ground = d * np.float32(0.9)
-    depth_p = cv2.resize(GMRPD_GEOMETRY.crop(depth), (GMRPD_GEOMETRY.proc_width, GMRPD_GEOMETRY.proc_height),
-                         interpolation=cv2.INTER_NEAREST)
+    crop = GMRPD_GEOMETRY.crop(depth)  # (sampled at the nearest pixels of the processing size, as default mode does)
+    nearest = _nearest_indices(crop.shape[0], GMRPD_GEOMETRY.proc_height), _nearest_indices(crop.shape[1], GMRPD_GEOMETRY.proc_width)
     p = res.plane
     along = np.float32(p.a) * np.arange(d.shape[1], dtype=np.float32) + np.float32(p.c)
     down = np.float32(p.b) * np.arange(d.shape[0], dtype=np.float32)
@@ -56,7 +56,7 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "ground_and_height": (kernels._ground_and_height_loop, kernels._ground_and_height_numpy,
                               d, along, down, np.linspace(0, 0.2, 4000).astype(np.float32), np.float32(50.0), np.float32(800.0)),
         "lookup_depth": (kernels._lookup_depth_loop, kernels._lookup_depth_numpy,
-                         depth_p, *_lookup_tables(disparity_camera(D415, GMRPD_GEOMETRY))),
+                         crop, *_lookup_tables(disparity_camera(D415, GMRPD_GEOMETRY)), *nearest),
         "row_histograms": (kernels._row_histograms_loop, kernels._row_histograms_numpy,
                            res.frame.disparity_int, int(res.frame.disparity_int.max()) + 1, 2),
         "robust_plane_fit": (kernels._robust_plane_fit_loop, kernels._robust_plane_fit_numpy, *fit),

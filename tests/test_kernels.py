@@ -72,17 +72,27 @@ def test_lookup_depth_is_the_same_in_numba_and_numpy():
     tables = _lookup_tables(disparity_camera(D415, GMRPD_GEOMETRY))
     depth = np.random.default_rng(1).integers(0, 65536, (48, 64)).astype(np.uint16)
     depth[0, :3] = [0, 65535, 10001]
-    (d1, r1, t1), (d2, r2, t2) = both(kernels._lookup_depth_loop, kernels._lookup_depth_numpy, depth, *tables)
+    whole = np.arange(48, dtype=np.int32), np.arange(64, dtype=np.int32)
+    (d1, r1, t1), (d2, r2, t2) = both(kernels._lookup_depth_loop, kernels._lookup_depth_numpy, depth, *tables, *whole)
     np.testing.assert_array_equal(d1, d2)
     np.testing.assert_array_equal(r1, r2)
     assert t1 == t2 == r2.max()
+    crop, rows, cols = depth[5:40, 3:60], np.array([0, 0, 7, 34], np.int32), np.arange(56, -1, -3, dtype=np.int32)
+    (d1, r1, t1), (d2, r2, t2) = both(kernels._lookup_depth_loop, kernels._lookup_depth_numpy, crop, *tables, rows, cols)
+    np.testing.assert_array_equal(d1, d2)
+    np.testing.assert_array_equal(r1, np.take(tables[1], crop[np.ix_(rows, cols)]))  # (the crossings of rows and cols)
+    assert t1 == t2 and d1.shape == (4, 19)
+    with pytest.raises(ValueError, match="index"):
+        kernels.lookup_depth(crop, *tables, rows=np.array([35], np.int32))
     with pytest.raises(ValueError, match="uint16"):
         kernels.lookup_depth(depth.astype(np.int32), *tables)
 
 
 @pytest.mark.parametrize("step", [1, 2, 3])
 def test_row_histograms_are_the_same_in_numba_and_numpy(step):
-    values = np.random.default_rng(2).integers(-3, 40, (30, 47)).astype(np.int32)
+    rng = np.random.default_rng(2)
+    values = rng.integers(-3, 40, (30, 47)).astype(np.int32)
+    values[10:20] = np.repeat(rng.integers(-3, 40, (10, 8)), 6, axis=1)[:, :47]  # (runs of one value, as disparities have)
     a, b = both(kernels._row_histograms_loop, kernels._row_histograms_numpy, values, 35, step)
     np.testing.assert_array_equal(a, b)
     assert a.dtype == np.float32 and a.shape == (30, 35)

@@ -137,7 +137,8 @@ def warm_up() -> None:
         table.flags.writeable = False  # (as prepare's tables are: numba types read-only arrays apart)
     points = np.arange(12, dtype=np.float64)
     ground_and_height(image, (0.0, 0.1, 1.0), 500.0, np.zeros(3, np.float32), 0.02)
-    lookup_depth(np.zeros((4, 4), np.uint16), *tables)
+    for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
+        lookup_depth(depth, *tables, np.zeros(2, np.int32), np.zeros(2, np.int32))
     row_histograms(np.zeros((4, 4), np.int32), 3, 2)
     robust_plane_fit(points, points % 3, points)
     hough_votes(points, points, np.zeros(3), -20.0, 60)
@@ -232,14 +233,15 @@ def ground_and_height(
 # --- depth to disparity by table ----------------------------------------------------------------
 
 
-def _lookup_depth_loop(depth, disparity_table, rounded_table):
-    h, w = depth.shape
+def _lookup_depth_loop(depth, disparity_table, rounded_table, rows, cols):
+    h, w = rows.size, cols.size
     disparity = np.empty((h, w), np.float32)
     rounded = np.empty((h, w), np.int32)
     top = -1
     for i in range(h):
+        line = depth[rows[i]]
         for j in range(w):
-            z = depth[i, j]
+            z = line[cols[j]]
             disparity[i, j] = disparity_table[z]
             r = rounded_table[z]
             rounded[i, j] = r
@@ -247,25 +249,35 @@ def _lookup_depth_loop(depth, disparity_table, rounded_table):
     return disparity, rounded, top
 
 
-def _lookup_depth_numpy(depth, disparity_table, rounded_table):
-    index = depth.astype(np.intp)  # (once: np.take converts any other index type on every call)
+def _lookup_depth_numpy(depth, disparity_table, rounded_table, rows, cols):
+    index = depth[rows[:, None], cols[None, :]].astype(np.intp)  # (once: np.take converts any other index type on every call)
     rounded = np.take(rounded_table, index)
-    return np.take(disparity_table, index), rounded, int(rounded.max())
+    return np.take(disparity_table, index), rounded, int(rounded.max(initial=-1))
 
 
-def lookup_depth(depth: np.ndarray, disparity_table: np.ndarray, rounded_table: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+def lookup_depth(depth: np.ndarray, disparity_table: np.ndarray, rounded_table: np.ndarray,
+                 rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
     """The disparity and rounded disparity of every pixel of a uint16 depth image,
-    read from tables of all 65536 depths, and the largest rounded disparity.
+    read from tables of all 65536 depths, and the largest rounded disparity;
+    ``rows`` and ``cols`` (int32 indices) sample the image at their crossings
+    first (a nearest-neighbour resize in the same pass; all of it by default).
 
     >>> disparity = np.full(65536, np.nan, np.float32); disparity[2] = 2.5
     >>> rounded = np.full(65536, -1, np.int32); rounded[2] = 3
     >>> lookup_depth(np.array([[0, 2]], np.uint16), disparity, rounded)
     (array([[nan, 2.5]], dtype=float32), array([[-1,  3]], dtype=int32), 3)
+    >>> lookup_depth(np.array([[0, 2]], np.uint16), disparity, rounded, cols=np.array([1, 1, 0], np.int32))[1]
+    array([[ 3,  3, -1]], dtype=int32)
     """
-    if depth.dtype != np.uint16 or disparity_table.shape != (65536,) or rounded_table.shape != (65536,):
-        raise ValueError("lookup_depth takes uint16 depth and tables of all 65536 depths")
-    depth = np.ascontiguousarray(depth)
-    disparity, rounded, top = _run(_lookup_depth_loop, _lookup_depth_numpy, depth, disparity_table, rounded_table)
+    if depth.dtype != np.uint16 or depth.ndim != 2 or disparity_table.shape != (65536,) or rounded_table.shape != (65536,):
+        raise ValueError("lookup_depth takes 2-D uint16 depth and tables of all 65536 depths")
+    rows, cols = (np.arange(n, dtype=np.int32) if ix is None else np.ascontiguousarray(ix, np.int32)
+                  for ix, n in ((rows, depth.shape[0]), (cols, depth.shape[1])))
+    if (rows.size and not 0 <= rows.min() <= rows.max() < depth.shape[0]) or (cols.size and not 0 <= cols.min() <= cols.max() < depth.shape[1]):
+        raise ValueError("lookup_depth: rows and cols must index the depth image")
+    if depth.strides[1] != depth.itemsize:
+        depth = np.ascontiguousarray(depth)  # (rows each contiguous, as a crop's are, are read where they lie)
+    disparity, rounded, top = _run(_lookup_depth_loop, _lookup_depth_numpy, depth, disparity_table, rounded_table, rows, cols)
     return disparity, rounded, int(top)
 
 
@@ -276,10 +288,18 @@ def _row_histograms_loop(values, n_bins, column_step):
     h, w = values.shape
     counts = np.zeros((h, n_bins), np.float32)
     for i in range(h):
+        row, c = values[i], counts[i]
+        previous, run = -1, 0  # (neighbours mostly share a disparity: a run is counted at once, not bin by bin)
         for j in range(0, w, column_step):
-            v = values[i, j]
-            if 0 <= v < n_bins:
-                counts[i, v] += 1
+            v = row[j]
+            if v == previous:
+                run += 1
+                continue
+            if 0 <= previous < n_bins:
+                c[previous] += run
+            previous, run = v, 1
+        if 0 <= previous < n_bins:
+            c[previous] += run
     return counts
 
 

@@ -51,16 +51,27 @@ def _lookup_tables(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
     return disparity, rounded
 
 
+@functools.lru_cache(maxsize=16)
+def _nearest_indices(in_len: int, out_len: int) -> np.ndarray:
+    """The source index of every output pixel along one axis of OpenCV's
+    nearest-neighbour resize (taken from OpenCV itself, on a line of indices)."""
+    line = np.arange(in_len, dtype=np.float32)[None, :]  # (exact integers)
+    index = cv2.resize(line, (out_len, 1), interpolation=cv2.INTER_NEAREST)[0].astype(np.int32)
+    index.flags.writeable = False
+    return index
+
+
 def _prepare_fast(rgb: np.ndarray, depth: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -> PreparedFrame:
     """Bilinear RGB, nearest-neighbour depth (no mixing across depth edges)."""
     size = (geometry.proc_width, geometry.proc_height)
     rgb_p = cv2.resize(geometry.crop(rgb), size, interpolation=cv2.INTER_LINEAR)
-    depth_p = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
-    if depth_p.dtype == np.uint16:  # (two table lookups per pixel)
-        disparity, d_int, top = lookup_depth(depth_p, *_lookup_tables(camera))
+    if depth.dtype == np.uint16:  # (the nearest pixel's two table lookups, in one pass)
+        rows, cols = _nearest_indices(depth.shape[0], size[1]), _nearest_indices(depth.shape[1], size[0])
+        disparity, d_int, top = lookup_depth(depth, *_lookup_tables(camera), rows, cols)
         if top < 0:
             raise FrameError(ALL_INVALID)
         return PreparedFrame(rgb_p, disparity, d_int)
+    depth_p = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
     disparity = camera.disparity_from_depth(depth_p)
     invalid = disparity == 0
     if invalid.all():
