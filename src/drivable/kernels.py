@@ -677,16 +677,17 @@ def rounded_disparity(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _window_sums_loop(labels, n_labels, weights):
     h, w = labels.shape
+    padded = np.zeros((h + 2, w + 2), np.int32)  # (the windows of the image padded by one zero pixel all round)
+    padded[1:-1, 1:-1] = labels
     out = np.zeros(n_labels + 1)
-    for i in range(-1, h):  # (the windows of the image padded by one zero pixel all round)
-        for j in range(-1, w):
-            tl = labels[i, j] if i >= 0 and j >= 0 else 0
-            tr = labels[i, j + 1] if i >= 0 and j + 1 < w else 0
-            bl = labels[i + 1, j] if i + 1 < h and j >= 0 else 0
-            br = labels[i + 1, j + 1] if i + 1 < h and j + 1 < w else 0
+    for i in range(h + 1):
+        top, bottom = padded[i], padded[i + 1]
+        for j in range(w + 1):
+            tl, tr, bl, br = top[j], top[j + 1], bottom[j], bottom[j + 1]
+            if (tl | tr | bl | br) == 0:  # (most windows: no label, no weight)
+                continue
             pattern = (tl > 0) + 2 * (tr > 0) + 4 * (bl > 0) + 8 * (br > 0)
-            if pattern > 0:
-                out[max(max(tl, tr), max(bl, br))] += weights[pattern]
+            out[max(max(tl, tr), max(bl, br))] += weights[pattern]
     return out
 
 
