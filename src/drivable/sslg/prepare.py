@@ -112,8 +112,10 @@ def _prepare_area(rgb: np.ndarray, depth: np.ndarray, valid: np.ndarray, camera:
     """Area-averaged RGB and a valid-only area average of the disparity."""
     rgb_p = geometry.area_to_proc(rgb)
     size = (geometry.proc_width, geometry.proc_height)
-    s = cv2.resize(camera.disparity_from_depth(depth), size, interpolation=cv2.INTER_AREA)
-    w = cv2.resize(valid.astype(np.float32), size, interpolation=cv2.INTER_AREA)
+    both = np.empty(depth.shape + (2,), np.float32)  # (one resize of two channels costs what one of one does)
+    both[..., 0], both[..., 1] = camera.disparity_from_depth(depth), valid
+    resized = cv2.resize(both, size, interpolation=cv2.INTER_AREA)
+    s, w = resized[..., 0], resized[..., 1]
     with np.errstate(divide="ignore", invalid="ignore"):
         disparity = np.where(w > 0.5, s / w, np.nan).astype(np.float32)
     return PreparedFrame(rgb_p, disparity, _rounded(disparity))
