@@ -70,7 +70,7 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "rounded_disparity": (kernels._rounded_disparity_loop, kernels._rounded_disparity_numpy,
                               np.where(np.isfinite(d), d, np.inf).astype(np.float64)),
         "window_sums": (kernels._window_sums_loop, kernels._window_sums_numpy, *outer_boundaries(res.drivable), _BWAREA_LUT),
-        "row_minmax": (kernels._row_minmax_loop, kernels._row_minmax_numpy, np.where(region, res.rgb_anomaly_original, np.float32(0))),
+        "row_minmax": (kernels._row_minmax_loop, kernels._row_minmax_numpy, res.rgb_anomaly_original, region),
         "squared_distance": (kernels._squared_distance_loop, kernels._squared_distance_numpy, *lab_and_blur(res.frame.rgb)),
         "lookup_u16": (kernels._lookup_u16_loop, kernels._lookup_u16_numpy,
                        _matlab_disparity_table(disparity_camera(D415, GMRPD_GEOMETRY)), GMRPD_GEOMETRY.crop(depth)),

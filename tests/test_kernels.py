@@ -268,9 +268,14 @@ def test_window_sums_are_the_same_in_numba_and_numpy_and_measure_bwarea():
 def test_row_minmax_is_the_same_in_numba_and_numpy():
     x = (np.random.default_rng(17).random((30, 40)) * 900).astype(np.float32)
     x[3] = 7.0  # (a flat row: 0)
-    a, b = both(kernels._row_minmax_loop, kernels._row_minmax_numpy, x)
+    a, b = both(kernels._row_minmax_loop, kernels._row_minmax_numpy, x, np.zeros((0, 0), bool))
     np.testing.assert_array_equal(a, b)
     assert a.dtype == np.float64 and (a[3] == 0).all() and a.min() == 0 and a.max() == 1
+    inside = np.random.default_rng(18).random(x.shape) < 0.6  # (kept inside a region, 0 outside: R_f of reference mode)
+    a, b = both(kernels._row_minmax_loop, kernels._row_minmax_numpy, x, inside)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, kernels.row_minmax(np.where(inside, x, np.float32(0))))
+    assert not a[~inside].any()
 
 
 def test_squared_distance_is_the_same_in_numba_and_numpy():

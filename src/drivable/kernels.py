@@ -149,6 +149,7 @@ def warm_up() -> None:
     rounded_disparity(np.ones((4, 4)))
     window_sums(np.zeros((4, 4), np.int32), 1, np.zeros(16))
     row_minmax(image)
+    row_minmax(image, mask)
     squared_distance(np.ones((4, 4, 3), np.float32), np.ones((4, 4, 3), np.float32))
     canny_maxima(np.ones((4, 4)), np.ones((4, 4)), np.ones((4, 4)), 0.1, 0.2)
     level_counts(np.ones((4, 4)), 63)
@@ -720,22 +721,28 @@ def window_sums(labels: np.ndarray, n_labels: int, weights: np.ndarray) -> np.nd
 # --- every row min-max normalised (MATLAB's mapminmax) --------------------------------------------
 
 
-def _row_minmax_loop(x):
+def _row_minmax_loop(x, inside):
     h, w = x.shape
+    masked = inside.size > 0
     out = np.zeros((h, w), np.float64)
+    row = np.empty(w, np.float32)
     for i in range(h):
-        lo, hi = x[i, 0], x[i, 0]
+        for j in range(w):
+            row[j] = x[i, j] if not masked or inside[i, j] else np.float32(0.0)
+        lo, hi = row[0], row[0]
         for j in range(1, w):
-            lo = min(lo, x[i, j])
-            hi = max(hi, x[i, j])
+            lo = min(lo, row[j])
+            hi = max(hi, row[j])
         span = hi - lo
         if span > 0:
             for j in range(w):
-                out[i, j] = (x[i, j] - lo) / span  # (divided in float32, as numpy's loop for two float32 does)
+                out[i, j] = (row[j] - lo) / span  # (divided in float32, as numpy's loop for two float32 does)
     return out
 
 
-def _row_minmax_numpy(x):
+def _row_minmax_numpy(x, inside):
+    if inside.size:
+        x = np.where(inside, x, np.float32(0))
     lo = x.min(axis=1, keepdims=True)
     span = x.max(axis=1, keepdims=True) - lo
     out = np.zeros(x.shape, np.float64)
@@ -743,18 +750,25 @@ def _row_minmax_numpy(x):
     return out
 
 
-def row_minmax(x: np.ndarray) -> np.ndarray:
+def row_minmax(x: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
     """Every row of a float32 map min-max normalised to [0, 1] on its own (float64);
-    a row whose values are all equal is 0.  For maps without NaN (the compiled
+    a row whose values are all equal is 0.  With a mask ``inside``, the map is 0
+    outside it first (in the same pass).  For maps without NaN (the compiled
     loop and numpy would treat one differently; the caller checks).
 
     >>> row_minmax(np.array([[1, 3, 2], [5, 5, 5]], np.float32)).tolist()
     [[0.0, 1.0, 0.5], [0.0, 0.0, 0.0]]
+    >>> row_minmax(np.array([[1, 3, 2]], np.float32), np.array([[True, True, False]])).tolist()
+    [[0.3333333432674408, 1.0, 0.0]]
     """
     x = np.ascontiguousarray(x, dtype=np.float32)
     if x.ndim != 2 or x.shape[1] == 0:
         raise ValueError("row_minmax takes a float32 map with columns")
-    return _run(_row_minmax_loop, _row_minmax_numpy, x)
+    if inside is None:
+        inside = np.zeros((0, 0), bool)
+    elif inside.shape != x.shape or inside.dtype != bool:
+        raise ValueError(f"row_minmax: a boolean mask of the map's shape {x.shape}, got {inside.dtype} {inside.shape}")
+    return _run(_row_minmax_loop, _row_minmax_numpy, x, np.ascontiguousarray(inside))
 
 
 # --- the squared colour distance of Algorithm 1 ----------------------------------------------------
