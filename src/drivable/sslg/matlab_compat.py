@@ -136,6 +136,7 @@ def _resize_axis1(a: np.ndarray, out_len: int, dtype: type) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- Canny
+@lru_cache(maxsize=8)
 def _canny_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     extent = int(np.ceil(4 * sigma))
     x = np.arange(-extent, extent + 1, dtype=np.float64)
@@ -145,6 +146,7 @@ def _canny_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     pos, neg = dg > 0, dg < 0
     dg[pos] /= dg[pos].sum()
     dg[neg] /= abs(dg[neg].sum())
+    g.flags.writeable = dg.flags.writeable = False  # (cached: shared by every call)
     return g, dg
 
 
