@@ -2,13 +2,15 @@
 
     python benchmarks/bench_against.py REV [--mode default] [--rounds 3] [--repeats 25] [--data DIR]
 
-Absolute times on a shared machine drift by up to 2x from day to day, so a speed
+Absolute times on a shared machine drift by up to 2x within minutes, so a speed
 claim ("within 10 % of what it was") needs both versions measured side by side.
-This checks ``REV`` out into a temporary git worktree and, for ``--rounds``
-rounds, times the five real frames (or ``--data``) in a fresh process of each
-version in turn: per stage and in total, the minimum over ``--repeats`` runs of
-each frame, averaged over the frames, single-threaded.  Prints a Markdown table
-and the ratio of the totals per round.
+This checks ``REV`` out into a temporary git worktree and starts one process of
+each version (single-threaded, the settings of ``drivable label``); they label the
+five real frames (or ``--data``) in turn, frame by frame, which of them goes first
+alternating, so that both see the same load.  Each round takes, per stage and in
+total, the minimum over ``--repeats`` runs of each frame, averaged over the
+frames.  Prints a Markdown table, the ratio of the totals per round and their
+median.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -23,34 +26,64 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Run inside each version's own process; only the API every version has.
-_TIMER = """
+# Runs inside each version's own process, on the API every version has: one line
+# in (a frame's index), one line out (its time and its stages' times).
+_WORKER = """
 import json, sys, time
-import cv2, numpy as np
+import cv2
 cv2.setNumThreads(1)
 from drivable import generate_label, params_for_mode
 from drivable.dataset import list_frames, read_depth, read_rgb
-data, mode, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
-frames = [(read_rgb(r.rgb), read_depth(r.depth)) for r in list_frames(data)]
-params = params_for_mode(mode)
-best, stages = [float("inf")] * len(frames), {}
-for _ in range(repeats):
-    for i, f in enumerate(frames):
-        t = time.perf_counter(); res = generate_label(*f, params); dt = time.perf_counter() - t
-        best[i] = min(best[i], dt)
-        for k, v in res.timings_ms.items():
-            s = stages.setdefault(k, [float("inf")] * len(frames)); s[i] = min(s[i], v)
-out = {k: float(np.mean(v)) for k, v in stages.items()}
-out["total"] = 1000 * float(np.mean(best))
-print(json.dumps(out))
+try:
+    from drivable.parallel import keep_freed_memory
+    keep_freed_memory()
+except ImportError:
+    pass
+frames = [(read_rgb(r.rgb), read_depth(r.depth)) for r in list_frames(sys.argv[1])]
+params = params_for_mode(sys.argv[2])
+for f in frames:
+    generate_label(*f, params)  # (compiled kernels loaded, caches warm)
+print(len(frames), flush=True)
+for line in sys.stdin:
+    f = frames[int(line)]
+    t = time.perf_counter(); res = generate_label(*f, params); dt = time.perf_counter() - t
+    print(json.dumps({"total": 1000 * dt, **res.timings_ms}), flush=True)
 """
 
 
-def time_version(src: Path, data: Path, mode: str, repeats: int) -> dict[str, float]:
-    env = {**os.environ, "PYTHONPATH": str(src), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-    done = subprocess.run([sys.executable, "-c", _TIMER, str(data), mode, str(repeats)], env=env, check=True,
-                          capture_output=True, text=True)
-    return json.loads(done.stdout.strip().splitlines()[-1])
+class Version:
+    """One version's labelling process."""
+
+    def __init__(self, src: Path, data: Path, mode: str) -> None:
+        env = {**os.environ, "PYTHONPATH": str(src), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+        self.proc = subprocess.Popen([sys.executable, "-c", _WORKER, str(data), mode], env=env, text=True,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        first = self.proc.stdout.readline()
+        if not first.strip():
+            raise SystemExit(f"the process of {src} did not start (its error is above)")
+        self.n_frames = int(first)
+
+    def label(self, index: int) -> dict[str, float]:
+        self.proc.stdin.write(f"{index}\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+def one_round(versions: list[Version], repeats: int) -> list[dict[str, float]]:
+    """Per version: the minimum over ``repeats`` of each frame's times, averaged over the frames."""
+    n = versions[0].n_frames
+    best: list[list[dict[str, float]]] = [[{} for _ in range(n)] for _ in versions]
+    for rep in range(repeats):
+        for i in range(n):
+            order = range(len(versions)) if (rep + i) % 2 == 0 else reversed(range(len(versions)))
+            for v in order:
+                for stage, ms in versions[v].label(i).items():
+                    best[v][i][stage] = min(best[v][i].get(stage, float("inf")), ms)
+    return [{stage: statistics.fmean(b[stage] for b in per_frame) for stage in per_frame[0]} for per_frame in best]
 
 
 def main() -> None:
@@ -70,18 +103,26 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         other = Path(tmp) / "other"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(other), args.rev], check=True)
+        versions = []
         try:
-            print(f"{args.mode} mode, {data}: ms per frame (min of {args.repeats} runs of each frame), this checkout against {args.rev}\n")
-            print("| round | version | " + " | ".join(["stages", "total", "ratio"]) + " |")
+            versions = [Version(other / "src", data, args.mode), Version(ROOT / "src", data, args.mode)]
+            print(f"{args.mode} mode, {data}: ms per frame (min of {args.repeats} runs of each frame, the two versions "
+                  f"frame by frame in turn), this checkout against {args.rev}\n")
+            print("| round | version | stages | total | ratio |")
             print("|---|---|---|---|---|")
+            ratios = []
             for k in range(1, args.rounds + 1):
-                then = time_version(other / "src", data, args.mode, args.repeats)
-                now = time_version(ROOT / "src", data, args.mode, args.repeats)
+                then, now = one_round(versions, args.repeats)
+                ratios.append(now["total"] / then["total"])
                 for name, t in ((args.rev, then), ("this checkout", now)):
                     stages = ", ".join(f"{s} {v:.2f}" for s, v in t.items() if s != "total")
-                    ratio = f"{now['total'] / then['total']:.3f}" if t is now else ""
+                    ratio = f"{ratios[-1]:.3f}" if t is now else ""
                     print(f"| {k} | {name} | {stages} | {t['total']:.2f} | {ratio} |", flush=True)
+            print(f"\nmedian ratio {statistics.median(ratios):.3f} (this checkout / {args.rev}; "
+                  f"{1 / statistics.median(ratios):.2f}x)")
         finally:
+            for v in versions:
+                v.close()
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(other)], check=False)
 
 
