@@ -5,7 +5,8 @@
 Absolute times on a shared machine drift by up to 2x within minutes, so a speed
 claim ("within 10 % of what it was") needs both versions measured side by side.
 This checks ``REV`` out into a temporary git worktree and starts one process of
-each version (single-threaded, the settings of ``drivable label``); they label the
+each version (single-threaded, the allocator settings of this checkout's
+``drivable label`` for both: :func:`drivable.parallel.keep_freed_memory`); they label the
 five real frames (or ``--data``) in turn, frame by frame, which of them goes first
 alternating, so that both see the same load.  Each round takes, per stage and in
 total, the minimum over ``--repeats`` runs of each frame, averaged over the
@@ -34,10 +35,11 @@ import cv2
 cv2.setNumThreads(1)
 from drivable import generate_label, params_for_mode
 from drivable.dataset import list_frames, read_depth, read_rgb
-try:
-    from drivable.parallel import keep_freed_memory
-    keep_freed_memory()
-except ImportError:
+try:  # (the allocator settings of this checkout's drivable label, for both versions alike)
+    import ctypes
+    libc = ctypes.CDLL(None)
+    libc.mallopt(-3, int(sys.argv[3])), libc.mallopt(-1, int(sys.argv[4]))
+except (OSError, AttributeError):
     pass
 frames = [(read_rgb(r.rgb), read_depth(r.depth)) for r in list_frames(sys.argv[1])]
 params = params_for_mode(sys.argv[2])
@@ -56,7 +58,10 @@ class Version:
 
     def __init__(self, src: Path, data: Path, mode: str) -> None:
         env = {**os.environ, "PYTHONPATH": str(src), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-        self.proc = subprocess.Popen([sys.executable, "-c", _WORKER, str(data), mode], env=env, text=True,
+        from drivable.parallel import MMAP_THRESHOLD, TRIM_THRESHOLD
+
+        argv = [sys.executable, "-c", _WORKER, str(data), mode, str(MMAP_THRESHOLD), str(TRIM_THRESHOLD)]
+        self.proc = subprocess.Popen(argv, env=env, text=True,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         first = self.proc.stdout.readline()
         if not first.strip():

@@ -8,7 +8,9 @@ drivable's readers, which use the fastest), the generator's time per stage per
 mode, end-to-end time per frame of ``label_frames`` (decode, label, encode,
 write) with 1 and N workers with process start taken out, and the ratios the
 throughput targets are stated in (generator / decode, one worker / decode, the
-speed-up of N workers).  Where numba is installed, every run of a frame is
+speed-up of N workers, and the most that speed-up can be on this machine's
+cores: one worker's time over the N workers' CPU time per frame shared by the
+cores they can use).  Where numba is installed, every run of a frame is
 followed by one with the numpy twins of its compiled kernels
 (:mod:`drivable.kernels`), and the fastest runs of each are compared.  Everything runs with the
 process settings of ``drivable label`` (:func:`drivable.parallel.init_worker`:
@@ -24,6 +26,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import platform  # noqa: E402
+import resource  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -118,18 +121,33 @@ def stage_times(frames, modes, repeats: int, twins: bool) -> tuple[dict, dict]:
     return stage_rows, totals
 
 
-def end_to_end_ms(refs, mode: str, workers: int, small: int = 8, large: int = 48) -> float:
+def _cpu_seconds() -> float:
+    """CPU time spent so far: of the whole machine where Linux says it (``/proc/stat``:
+    user, nice, system, irq and softirq time of every core; a worker pool's
+    processes are no children of this one under forkserver), else of this process
+    and its finished children."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+        return sum(int(v) for v in (fields[1:4] + fields[6:8])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+
+
+def end_to_end_ms(refs, mode: str, workers: int, small: int = 8, large: int = 48) -> tuple[float, float]:
     """ms per frame of ``label_frames`` (decode, label, write), process start taken
-    out: the difference between a run of ``large`` and one of ``small`` frames."""
-    elapsed = {}
+    out: the difference between a run of ``large`` and one of ``small`` frames; and
+    the CPU ms per frame the same way (every thread and worker process)."""
+    elapsed, cpu = {}, {}
     for n in (small, large):
         batch = [refs[i % len(refs)] for i in range(n)]
         with tempfile.TemporaryDirectory() as tmp:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), _cpu_seconds()
             outcomes = label_frames(batch, LabelJob(Path(tmp), mode), workers=workers, progress=False)
-            elapsed[n] = time.perf_counter() - t
+            elapsed[n], cpu[n] = time.perf_counter() - t, _cpu_seconds() - c
             assert not any(o.failed for o in outcomes)
-    return 1000 * (elapsed[large] - elapsed[small]) / (large - small)
+    per_frame = [1000 * (x[large] - x[small]) / (large - small) for x in (elapsed, cpu)]
+    return per_frame[0], per_frame[1]
 
 
 def main() -> None:
@@ -170,13 +188,20 @@ def main() -> None:
     print()
     print("end to end, decode + label + write, process start taken out (ms/frame):")
     print(f"{'workers':<22}" + "".join(f"{m:>{w}}" for m in args.modes))
-    e2e = {n: [end_to_end_ms(refs, m, n) for m in args.modes] for n in args.workers}
+    timed = {n: [end_to_end_ms(refs, m, n) for m in args.modes] for n in args.workers}
+    e2e = {n: [wall for wall, _ in row] for n, row in timed.items()}
     for n, row in e2e.items():
         print(f"{n:<22}" + "".join(f"{v:>{w}.2f}" for v in row))
+    for n, row in timed.items():
+        print(f"{f'CPU ms, {n} worker' + ('s' if n > 1 else ''):<22}" + "".join(f"{c:>{w}.2f}" for _, c in row))
     first = args.workers[0]
     print(f"{f'{first} worker / decode':<22}" + "".join(f"{v / decode_ms:>{w}.2f}" for v in e2e[first]))
+    cores = os.cpu_count() or 1
     for n in args.workers[1:]:
         print(f"{f'speed-up {n} vs {first}':<22}" + "".join(f"{a / b:>{w}.2f}" for a, b in zip(e2e[first], e2e[n])))
+        # (n workers cannot take less than their CPU time shared by min(n, cores) cores)
+        print(f"{f'  at most ({min(n, cores)} cores)':<22}" + "".join(
+            f"{a / (c / min(n, cores)):>{w}.2f}" for a, (_, c) in zip(e2e[first], timed[n])))
 
 
 if __name__ == "__main__":
