@@ -8,7 +8,7 @@ This checks ``REV`` out into a temporary git worktree and starts one process of
 each version (single-threaded, the allocator settings of this checkout's
 ``drivable label`` for both: :func:`drivable.parallel.keep_freed_memory`); they label the
 five real frames (or ``--data``) in turn, frame by frame, which of them goes first
-alternating, so that both see the same load.  Each round takes, per stage and in
+alternating, on one core, so that both see the same load.  Each round takes, per stage and in
 total, the minimum over ``--repeats`` runs of each frame, averaged over the
 frames.  Prints a Markdown table, the ratio of the totals per round and their
 median.
@@ -53,6 +53,13 @@ for line in sys.stdin:
 """
 
 
+def _on_one_core() -> None:
+    """Both versions on the same core (they never run at once): a core that another
+    machine's load shares slows both alike, not one of them."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+
 class Version:
     """One version's labelling process."""
 
@@ -61,7 +68,7 @@ class Version:
         from drivable.parallel import MMAP_THRESHOLD, TRIM_THRESHOLD
 
         argv = [sys.executable, "-c", _WORKER, str(data), mode, str(MMAP_THRESHOLD), str(TRIM_THRESHOLD)]
-        self.proc = subprocess.Popen(argv, env=env, text=True,
+        self.proc = subprocess.Popen(argv, env=env, text=True, preexec_fn=_on_one_core,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         first = self.proc.stdout.readline()
         if not first.strip():
