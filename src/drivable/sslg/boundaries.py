@@ -182,7 +182,8 @@ def raised_structures(
         near = disparity >= min_disparity
     boundary = _component_masks(comp, stats, long)
     objects = cv2.dilate(_component_masks(comp, stats, standing).view(np.uint8), np.ones((3, 3), np.uint8)).view(bool) & ~boundary
-    return _full_size(boundary, shape) & raised_full, _full_size(objects, shape) & raised_full & near  # (objects: with their outline)
+    both = _full_size(boundary.view(np.uint8) | (objects.view(np.uint8) << 1), shape)  # (one resize for the two masks)
+    return (both & 1).view(bool) & raised_full, (both >> 1).view(bool) & raised_full & near  # (objects: with their outline)
 
 
 def _pooled(image: np.ndarray) -> np.ndarray:
@@ -190,6 +191,10 @@ def _pooled(image: np.ndarray) -> np.ndarray:
     largest valid value, NaN where none is): a rail one pixel thin stays whole, and
     the drivable area reaches a pole's foot."""
     h, w = image.shape
+    if image.dtype == bool:  # (a block's any: OpenCV's maximum over the block at its corner, then every GRID-th pixel)
+        block = cv2.dilate(image.view(np.uint8), np.ones((GRID, GRID), np.uint8), anchor=(0, 0),
+                           borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        return np.ascontiguousarray(block[::GRID, ::GRID]).view(bool)
     pad = (-h) % GRID, (-w) % GRID
     if any(pad):
         image = np.pad(image, ((0, pad[0]), (0, pad[1])), constant_values=False if image.dtype == bool else np.nan)
@@ -205,10 +210,11 @@ def _pooled(image: np.ndarray) -> np.ndarray:
     return out
 
 
-def _full_size(grid_mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """A mask on the ``GRID`` map back at full size (each grid pixel its block)."""
-    up = cv2.resize(grid_mask.view(np.uint8), (grid_mask.shape[1] * GRID, grid_mask.shape[0] * GRID), interpolation=cv2.INTER_NEAREST)
-    return up[: shape[0], : shape[1]].view(bool)
+def _full_size(grid: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A uint8 or boolean map on the ``GRID`` map back at full size (each grid pixel its block)."""
+    src = grid.view(np.uint8) if grid.dtype == bool else grid
+    up = cv2.resize(src, (grid.shape[1] * GRID, grid.shape[0] * GRID), interpolation=cv2.INTER_NEAREST)[: shape[0], : shape[1]]
+    return up.view(bool) if grid.dtype == bool else up
 
 
 def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_footprint_mm: float) -> tuple[np.ndarray, np.ndarray]:
