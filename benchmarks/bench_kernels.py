@@ -27,6 +27,7 @@ from drivable import generate_label, params_for_mode  # noqa: E402
 from drivable.dataset import example_data_dir, list_frames, read_depth, read_rgb  # noqa: E402
 from drivable.geometry import D415, GMRPD_GEOMETRY, disparity_camera  # noqa: E402
 from drivable import kernels  # noqa: E402
+from drivable.sslg.ground import PROFILE_BAND_MM, PROFILE_BIN_MM, PROFILE_MAX_SLOPE_DEG, height_above_ground  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
 from drivable.sslg.matlab_compat import _BWAREA_LUT, _interleaved_matrix, _resize_axis0, _resize_matrix  # noqa: E402
 from drivable.sslg.prepare import _lookup_tables, _matlab_disparity_table, _nearest_indices  # noqa: E402
@@ -60,6 +61,7 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "row_histograms": (kernels._row_histograms_loop, kernels._row_histograms_numpy,
                            res.frame.disparity_int, int(res.frame.disparity_int.max()) + 1, 2),
         "robust_plane_fit": (kernels._robust_plane_fit_loop, kernels._robust_plane_fit_numpy, *fit),
+        "profile_walk": (kernels._profile_walk_loop, kernels._profile_walk_numpy, *profile_inputs(res, d)),
         "hough_votes": (kernels._hough_votes_loop, kernels._hough_votes_numpy,
                         x.astype(np.float64), y.astype(np.float64), np.cos(theta), np.sin(theta), float(-q), 2 * q + 1),
         "clipped_inside": (kernels._clipped_inside_loop, kernels._clipped_inside_numpy, h, region, np.float32(0.02), np.float32(0.5)),
@@ -81,6 +83,17 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "sparse_rows": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *row_pass(GMRPD_GEOMETRY.crop(rgb))),
         "sparse_rows, columns": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *column_pass(GMRPD_GEOMETRY.crop(rgb))),
     }
+
+
+def profile_inputs(res, d: np.ndarray) -> tuple:
+    """Default mode's ground profile: heights and depths on every 3rd pixel, and the walk's settings."""
+    sub = d[::3, ::3]
+    height = height_above_ground(sub, res.plane.disparity(d.shape, 3), res.plane.normal_and_height(D415, GMRPD_GEOMETRY)[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.float32(disparity_camera(D415, GMRPD_GEOMETRY).fb) / sub
+    reach = PROFILE_BAND_MM + np.tan(np.radians(PROFILE_MAX_SLOPE_DEG)) * 6000.0
+    return (height, depth, reach, 6000.0, PROFILE_BIN_MM, int(np.ceil(reach)) + 1, 64, PROFILE_BAND_MM,
+            np.tan(np.radians(PROFILE_MAX_SLOPE_DEG)) * PROFILE_BIN_MM + 5.0, 22)
 
 
 def row_pass(image: np.ndarray) -> tuple:

@@ -99,6 +99,26 @@ def test_row_histograms_are_the_same_in_numba_and_numpy(step):
     assert a.sum() == np.count_nonzero((values[:, ::step] >= 0) & (values[:, ::step] < 35))
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_the_ground_profile_walk_is_the_same_in_numba_and_numpy(dtype):
+    rng = np.random.default_rng(23)
+    depth = rng.uniform(500, 7000, (90, 120)).astype(dtype)
+    ramp = np.where(depth > 3000, (depth - 3000) * np.tan(np.radians(4.0)), 0.0)
+    height = (ramp + rng.normal(0, 8, depth.shape)).astype(dtype)
+    height[rng.random(depth.shape) < 0.2] = rng.uniform(-400, 400)  # (objects, lower ground)
+    depth[rng.random(depth.shape) < 0.05] = np.nan
+    height[:3] = np.round(height[:3])  # (ties: medians of an even count)
+    args = dict(reach=120.0 + np.tan(np.radians(6.0)) * 6000.0, max_depth=6000.0, bin_mm=200.0, offset=752, units=64, band=100.0,
+                step=np.tan(np.radians(6.0)) * 200.0 + 5.0, min_pixels=22)
+    a, b = both(kernels._profile_walk_loop, kernels._profile_walk_numpy, height, depth, *args.values())
+    assert a[0] == b[0]
+    np.testing.assert_array_equal(a[1], b[1])
+    np.testing.assert_array_equal(a[2], b[2])
+    assert a[1].size > 20 and a[2].max() > 100  # (bins taken, the ramp followed)
+    empty = both(kernels._profile_walk_loop, kernels._profile_walk_numpy, height, np.full_like(depth, np.nan), *args.values())
+    assert all(r[1].size == 0 for r in empty)
+
+
 def test_the_robust_plane_fit_finds_the_plane_through_outliers_in_both():
     rng = np.random.default_rng(3)
     u, v = rng.uniform(0, 640, 5000), rng.uniform(200, 480, 5000)

@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
-    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows"]
+    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk"]
 
 
 @functools.cache
@@ -141,6 +141,7 @@ def warm_up() -> None:
         lookup_depth(depth, *tables, np.zeros(2, np.int32), np.zeros(2, np.int32))
     row_histograms(np.zeros((4, 4), np.int32), 3, 2)
     robust_plane_fit(points, points % 3, points)
+    profile_walk(image, image, reach=120.0, max_depth=6000.0, bin_mm=200.0, offset=121, units=64, band=100.0, step=26.0, min_pixels=1)
     hough_votes(points, points, np.zeros(3), -20.0, 60)
     clipped_inside(image, mask, 0.02, 0.5)
     ground_within(image, image, 50.0, 8.0)
@@ -280,6 +281,112 @@ def lookup_depth(depth: np.ndarray, disparity_table: np.ndarray, rounded_table: 
         depth = np.ascontiguousarray(depth)  # (rows each contiguous, as a crop's are, are read where they lie)
     disparity, rounded, top = _run(_lookup_depth_loop, _lookup_depth_numpy, depth, disparity_table, rounded_table, rows, cols)
     return disparity, rounded, int(top)
+
+
+# --- the ground's height profile along the view -------------------------------------------------
+
+
+def _profile_walk_loop(height, depth, reach, max_depth, bin_mm, offset, units, band, step, min_pixels):
+    hf, zf = height.ravel(), depth.ravel()
+    ht, zt = height.dtype.type, depth.dtype.type  # (the thresholds in the maps' own type, as numpy compares them)
+    reach_t, max_t, bin_t, offset_t, units_t = ht(reach), zt(max_depth), zt(bin_mm), ht(offset), ht(units)
+    bins, heights = np.empty(hf.size, np.int64), np.empty(hf.size, np.int64)
+    n, lo, hi = 0, np.int64(2**62), np.int64(-(2**62))
+    for i in range(hf.size):
+        h, z = hf[i], zf[i]
+        if abs(h) < reach_t and z > 0 and z < max_t:
+            b = np.int64(np.floor(z / bin_t))
+            bins[n], heights[n] = b, np.int64(np.rint((h + offset_t) * units_t))  # (the height in 1/units mm, offset)
+            lo, hi = min(lo, b), max(hi, b)
+            n += 1
+    if n == 0:
+        return np.int64(0), np.zeros(0, np.int64), np.zeros(0)
+    n_bins = hi - lo + 1
+    starts = np.zeros(n_bins + 1, np.int64)
+    for i in range(n):
+        starts[bins[i] - lo + 1] += 1
+    for k in range(n_bins):
+        starts[k + 1] += starts[k]
+    by_bin, filled = np.empty(n, np.int64), starts[:-1].copy()
+    for i in range(n):
+        k = bins[i] - lo
+        by_bin[filled[k]] = heights[i]
+        filled[k] += 1
+    base = offset * units
+    found, profile, level, count = np.empty(n_bins, np.int64), np.empty(n_bins), 0.0, 0
+    within = np.empty(n, np.int64)
+    for k in range(n_bins):
+        low, high, m = base + (level - band) * units, base + (level + band) * units, 0
+        for v in by_bin[starts[k] : starts[k + 1]]:
+            if low < v < high:  # (strictly within the band)
+                within[m] = v
+                m += 1
+        if m < min_pixels:
+            continue
+        part = np.partition(within[:m], m // 2)  # (the median by selection: the order statistics a sort gives)
+        upper = float(part[m // 2])
+        median = (upper if m % 2 else 0.5 * (float(part[: m // 2].max()) + upper)) - base
+        if abs(median / units - level) <= step:
+            level = median / units
+        found[count], profile[count] = k, level
+        count += 1
+    return lo, found[:count], profile[:count]
+
+
+def _profile_walk_numpy(height, depth, reach, max_depth, bin_mm, offset, units, band, step, min_pixels):
+    with np.errstate(invalid="ignore"):
+        near = (np.abs(height) < reach) & (depth > 0) & (depth < max_depth)
+    z, h = depth[near], height[near]
+    if z.size == 0:
+        return 0, np.zeros(0, np.int64), np.zeros(0)
+    bins = np.floor(z / bin_mm).astype(np.int64)
+    lo = int(bins.min())
+    n_bins = int(bins.max()) - lo + 1
+    stride = 2 * offset * units  # (one sort of one key, by bin and then height: a median is an index)
+    key = np.sort(((bins - lo) * stride + np.rint((h + offset) * units).astype(np.int64)).astype(np.int32 if n_bins * stride < 2**31 else np.int64))
+    edges = np.searchsorted(key, np.arange(n_bins + 1) * stride)
+    found, profile, level = [], [], 0.0
+    for k in range(n_bins):
+        base = k * stride + offset * units  # (key - base: the height in key units)
+        part = key[edges[k] : edges[k + 1]]
+        a = np.searchsorted(part, base + (level - band) * units, side="right")
+        b = np.searchsorted(part, base + (level + band) * units, side="left")
+        if b - a < min_pixels:
+            continue
+        mid = (a + b) // 2
+        m = ((float(part[mid]) if (b - a) % 2 else 0.5 * (float(part[mid - 1]) + float(part[mid]))) - base) / units
+        if abs(m - level) <= step:
+            level = m
+        found.append(k)
+        profile.append(level)
+    return lo, np.array(found, np.int64), np.array(profile, np.float64)
+
+
+def profile_walk(height: np.ndarray, depth: np.ndarray, *, reach: float, max_depth: float, bin_mm: float, offset: int,
+                 units: int, band: float, step: float, min_pixels: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """The walk of :func:`drivable.sslg.ground.ground_profile` over depth bins from
+    near to far: of the pixels with ``|height| < reach`` and ``0 < depth < max_depth``,
+    binned by ``floor(depth / bin_mm)``, each bin's median of the heights (in
+    ``1/units`` mm, ``offset`` mm up, rounded) strictly within ``band`` of the profile
+    so far, taken where at least ``min_pixels`` are and followed where it moves by at
+    most ``step``.  Returns the first bin's number and, of the bins taken, their index
+    from it and the profile there (mm).  Heights and depths in their own float type.
+
+    Three rows of pixels at 1.0, 1.3 and 1.5 m, 20, 40 and 90 mm up: the profile
+    follows the first two bins and not the jump to the third.
+
+    >>> height = np.repeat([[20.0], [40.0], [90.0]], 40, axis=1); depth = np.repeat([[1000.0], [1300.0], [1500.0]], 40, axis=1)
+    >>> lo, found, level = profile_walk(height, depth, reach=120.0, max_depth=6000.0, bin_mm=200.0, offset=121, units=64,
+    ...                                 band=100.0, step=26.0, min_pixels=10)
+    >>> int(lo), found.tolist(), level.tolist()
+    (5, [0, 1, 2], [20.0, 40.0, 40.0])
+    """
+    if height.shape != depth.shape or height.ndim != 2 or min_pixels < 1 or offset <= reach:
+        raise ValueError("profile_walk: a height and a depth map of one shape, min_pixels >= 1 and offset above reach")
+    height, depth = np.ascontiguousarray(height), np.ascontiguousarray(depth)
+    lo, found, profile = _run(_profile_walk_loop, _profile_walk_numpy, height, depth, float(reach), float(max_depth), float(bin_mm),
+                              int(offset), int(units), float(band), float(step), int(min_pixels))
+    return int(lo), found, profile
 
 
 # --- the histogram of every row (the v-disparity map) -------------------------------------------

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..geometry import CameraModel, FrameGeometry
 from ..masks import check_map
-from ..kernels import robust_plane_fit
+from ..kernels import profile_walk, robust_plane_fit
 from .lines import VDisparityLine
 
 __all__ = [
@@ -195,44 +195,13 @@ def ground_profile(
     """
     check_map(depth_mm, "depth", check_map(height_mm, "height").shape)
     reach = PROFILE_BAND_MM + np.tan(np.radians(max_slope_deg)) * max_depth_mm if np.isfinite(max_depth_mm) else 1e4
-    with np.errstate(invalid="ignore"):
-        near = (np.abs(height_mm) < reach) & (depth_mm > 0) & (depth_mm < max_depth_mm)
-    z, h = depth_mm[near], height_mm[near]
-    if z.size == 0:
-        return np.zeros(1), np.zeros(1)
-    bins = np.floor(z / bin_mm).astype(np.int64)
-    lo = int(bins.min())
-    n_bins = int(bins.max()) - lo + 1
-    # one sort of one key, by bin and then height (in 1/64 mm): a median is an index
-    offset = int(np.ceil(reach)) + 1
-    stride = 2 * offset * _KEY_UNITS
-    key = np.sort(((bins - lo) * stride + np.rint((h + offset) * _KEY_UNITS).astype(np.int64)).astype(np.int32 if n_bins * stride < 2**31 else np.int64))
     step = np.tan(np.radians(max_slope_deg)) * bin_mm + PROFILE_TOLERANCE_MM
-    centres, profile = _follow_bins(key, n_bins, stride, offset * _KEY_UNITS, step, min_pixels)
-    return (np.asarray(centres) + lo + 0.5) * bin_mm if centres else np.zeros(1), np.asarray(profile or [0.0])
-
-
-def _follow_bins(key: np.ndarray, n_bins: int, stride: int, offset: int, step: float, min_pixels: int) -> tuple[list[int], list[float]]:
-    """:func:`ground_profile`'s walk from near to far over the sorted ``key``
-    (bin * ``stride`` + height + ``offset``, in key units): each bin's median of
-    the heights within ``PROFILE_BAND_MM`` of the profile so far (an index into
-    the sorted run), followed where it moves by at most ``step`` mm."""
-    edges = np.searchsorted(key, np.arange(n_bins + 1) * stride)
-    bins, profile, level = [], [], 0.0
-    for k in range(n_bins):
-        base = k * stride + offset  # (key - base: the height in key units)
-        part = key[edges[k] : edges[k + 1]]
-        a = np.searchsorted(part, base + (level - PROFILE_BAND_MM) * _KEY_UNITS, side="right")  # (strictly within the band)
-        b = np.searchsorted(part, base + (level + PROFILE_BAND_MM) * _KEY_UNITS, side="left")
-        if b - a < min_pixels:
-            continue
-        mid = (a + b) // 2
-        m = ((float(part[mid]) if (b - a) % 2 else 0.5 * (float(part[mid - 1]) + float(part[mid]))) - base) / _KEY_UNITS
-        if abs(m - level) <= step:
-            level = m
-        bins.append(k)
-        profile.append(level)
-    return bins, profile
+    lo, found, profile = profile_walk(height_mm, depth_mm, reach=reach, max_depth=max_depth_mm, bin_mm=bin_mm,
+                                      offset=int(np.ceil(reach)) + 1, units=_KEY_UNITS, band=PROFILE_BAND_MM, step=step,
+                                      min_pixels=max(int(min_pixels), 1))
+    if found.size == 0:
+        return np.zeros(1), np.zeros(1)
+    return (found + lo + 0.5) * bin_mm, profile
 
 
 def trusted_min_disparity(*, fb: float, max_range_mm: float) -> float:
