@@ -83,7 +83,7 @@ def _ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarra
     y = ((rows + 0.5) * sr - 0.5 + geometry.row_start - cy) * z / camera.fy_px
     e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
+    e2 = np.array([n[1] * e1[2] - n[2] * e1[1], n[2] * e1[0] - n[0] * e1[2], n[0] * e1[1] - n[1] * e1[0]])  # (n x e1: np.cross costs more)
     return x * e1[0] + y * e1[1] + z * e1[2], x * e2[0] + y * e2[1] + z * e2[2]
 
 

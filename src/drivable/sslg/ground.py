@@ -319,7 +319,7 @@ def refine_metric(
         return plane
     stride = FIT_STRIDE  # the pixels fit_ground_plane reads
     sub = disparity[::stride, ::stride]
-    rows, cols = np.mgrid[0 : disparity.shape[0] : stride, 0 : disparity.shape[1] : stride]
+    rows, cols = np.arange(0, disparity.shape[0], stride)[:, None], np.arange(0, disparity.shape[1], stride)[None, :]
     with np.errstate(invalid="ignore"):
         ok = _support_mask(sub, plane.a * cols + plane.b * rows + plane.c, h, tolerance_mm) & (sub > min_disparity)
     candidates = np.zeros(disparity.shape, bool)
