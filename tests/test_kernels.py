@@ -119,6 +119,20 @@ def test_the_ground_profile_walk_is_the_same_in_numba_and_numpy(dtype):
     assert all(r[1].size == 0 for r in empty)
 
 
+@pytest.mark.parametrize("label_type", [np.uint16, np.float32])
+def test_ring_counts_are_the_same_in_numba_and_numpy(label_type):
+    import cv2
+
+    rng = np.random.default_rng(24)
+    n, comp = cv2.connectedComponents((rng.random((60, 80)) < 0.3).view(np.uint8), connectivity=8)
+    dilated = cv2.dilate(comp.astype(label_type), np.ones((3, 3), np.uint8))
+    first, second = rng.random(comp.shape) < 0.5, np.ones(comp.shape, bool)
+    a, b = both(kernels._ring_counts_loop, kernels._ring_counts_numpy, dilated, comp, n, first, second)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    assert a[1].sum() == np.count_nonzero((dilated > 0) & (comp == 0)) and a[0][0] == a[1][0] == 0
+
+
 def test_the_robust_plane_fit_finds_the_plane_through_outliers_in_both():
     rng = np.random.default_rng(3)
     u, v = rng.uniform(0, 640, 5000), rng.uniform(200, 480, 5000)

@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
-    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk"]
+    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts"]
 
 
 @functools.cache
@@ -147,6 +147,8 @@ def warm_up() -> None:
     ground_within(image, image, 50.0, 8.0)
     closure_and_reach(mask, image, image, image, 8.0, 50.0)
     label_lookup(np.zeros(2, bool), np.zeros((4, 4), np.int32))
+    for dilated in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.float32)):  # (labels as touching_counts dilates them)
+        ring_counts(dilated, np.zeros((4, 4), np.int32), 2, mask, mask)
     rounded_disparity(np.ones((4, 4)))
     window_sums(np.zeros((4, 4), np.int32), 1, np.zeros(16))
     row_minmax(image)
@@ -697,6 +699,46 @@ def closure_and_reach(drivable: np.ndarray, disparity: np.ndarray, ground: np.nd
     return _run(_closure_and_reach_loop, _closure_and_reach_numpy, drivable, disparity, ground, height,
                 np.float32(min_ground), np.float32(anomaly_height))
 
+
+
+# --- the ring around every component --------------------------------------------------------------
+
+
+def _ring_counts_loop(dilated, components, n, first, second):
+    h, w = components.shape
+    a, b = np.zeros(n), np.zeros(n)
+    for i in range(h):
+        for j in range(w):
+            owner = np.int64(dilated[i, j])
+            if owner != 0 and components[i, j] == 0:  # (a pixel next to a component, not in one)
+                a[owner] += first[i, j]
+                b[owner] += second[i, j]
+    return a, b
+
+
+def _ring_counts_numpy(dilated, components, n, first, second):
+    ring = dilated.copy()
+    ring[components > 0] = 0
+    at = np.flatnonzero(ring != 0)
+    owner = ring.ravel()[at].astype(np.intp)
+    return tuple(np.bincount(owner, weights=m.ravel()[at], minlength=n) for m in (first, second))
+
+
+def ring_counts(dilated: np.ndarray, components: np.ndarray, n: int, first: np.ndarray, second: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For the labels 1..n-1 of ``components`` (int32), how many pixels of the masks
+    ``first`` and ``second`` each owns on its outer ring: the pixels outside every
+    component whose ``dilated`` label (the largest in their 3x3 neighbourhood) is it.
+    float64 counts, index 0 unused.
+
+    >>> comp = np.array([[0, 1, 0, 0]], np.int32); dilated = np.array([[1, 1, 1, 0]], np.int32)
+    >>> [c.tolist() for c in ring_counts(dilated, comp, 2, np.array([[1, 0, 0, 1]], bool), np.ones((1, 4), bool))]
+    [[0.0, 1.0], [0.0, 2.0]]
+    """
+    masks = [np.ascontiguousarray(m, dtype=bool) for m in (first, second)]
+    arrays = [np.ascontiguousarray(dilated), np.ascontiguousarray(components, dtype=np.int32)]
+    if any(x.shape != components.shape for x in arrays + masks) or components.ndim != 2 or dilated.dtype not in (np.uint16, np.int32, np.float32):
+        raise ValueError("ring_counts: a dilated label map (uint16, int32 or float32), the labels and two masks of one 2-D shape")
+    return _run(_ring_counts_loop, _ring_counts_numpy, *arrays, int(n), *masks)
 
 
 # --- a mask from a table of labels ----------------------------------------------------------------

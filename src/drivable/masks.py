@@ -16,7 +16,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .kernels import label_lookup
+from .kernels import label_lookup, ring_counts
 
 __all__ = ["check_mask", "check_map", "bounding_slices", "fill_holes", "hysteresis", "touching_counts", "components_with_stats"]
 
@@ -124,7 +124,9 @@ def touching_counts(components: np.ndarray, n: int, *masks: np.ndarray) -> list[
 
     Returns one array of length ``n`` per mask (index 0 unused)."""
     label_type = np.uint16 if n < 65536 else np.float32
-    ring = cv2.dilate(components.astype(label_type), np.ones((3, 3), np.uint8))
+    ring = cv2.dilate(components.astype(label_type), np.ones((3, 3), np.uint8))  # (each pixel: the largest label next to it)
+    if len(masks) == 2:  # (the callers' case: both masks counted in one compiled pass)
+        return list(ring_counts(ring, components, n, *masks))
     ring[components > 0] = 0
     at = np.flatnonzero(ring != 0)  # (flat indices: one pass, no row/column pairs; a bool mask's nonzero is the fast one)
     owner = ring.ravel()[at].astype(np.intp)
