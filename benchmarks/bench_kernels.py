@@ -69,6 +69,7 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "closure_and_reach": (kernels._closure_and_reach_loop, kernels._closure_and_reach_numpy,
                               res.drivable, d, ground, h, dmin, a50),
         "label_lookup": (kernels._label_lookup_loop, kernels._label_lookup_numpy, *components_and_table(res.drivable)),
+        "ring_counts": (kernels._ring_counts_loop, kernels._ring_counts_numpy, *rings(res.drivable)),
         "rounded_disparity": (kernels._rounded_disparity_loop, kernels._rounded_disparity_numpy,
                               np.where(np.isfinite(d), d, np.inf).astype(np.float64)),
         "window_sums": (kernels._window_sums_loop, kernels._window_sums_numpy, *outer_boundaries(res.drivable), _BWAREA_LUT),
@@ -132,6 +133,13 @@ def outer_boundaries(drivable: np.ndarray) -> tuple[np.ndarray, int]:
     for k, c in enumerate(outer, start=1):
         labels[c[:, 0, 1], c[:, 0, 0]] = k
     return labels, len(outer)
+
+
+def rings(drivable: np.ndarray) -> tuple:
+    """The components of what is not drivable, their dilated labels, and two masks to count on their rings."""
+    n, comp = cv2.connectedComponents((~drivable).view(np.uint8), connectivity=8)
+    dilated = cv2.dilate(comp.astype(np.uint16), np.ones((3, 3), np.uint8))
+    return dilated, comp, n, drivable, np.ones(drivable.shape, bool)
 
 
 def components_and_table(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
