@@ -133,6 +133,14 @@ def test_ring_counts_are_the_same_in_numba_and_numpy(label_type):
     assert a[1].sum() == np.count_nonzero((dilated > 0) & (comp == 0)) and a[0][0] == a[1][0] == 0
 
 
+def test_the_last_runs_are_cleared_alike_in_numba_and_numpy():
+    mask = np.random.default_rng(25).random((40, 30)) < 0.6
+    mask[0], mask[1], mask[2, :] = True, False, np.arange(30) < 7  # (a full row, an empty one, a run from the left edge)
+    a, b = both(kernels._without_last_runs_loop, kernels._without_last_runs_numpy, mask)
+    np.testing.assert_array_equal(a, b)
+    assert not a[0].any() and not a[2].any() and (a <= mask).all() and a.sum() < mask.sum()
+
+
 def test_the_robust_plane_fit_finds_the_plane_through_outliers_in_both():
     rng = np.random.default_rng(3)
     u, v = rng.uniform(0, 640, 5000), rng.uniform(200, 480, 5000)

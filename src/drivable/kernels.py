@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
-    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts"]
+    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts", "without_last_runs"]
 
 
 @functools.cache
@@ -147,6 +147,7 @@ def warm_up() -> None:
     ground_within(image, image, 50.0, 8.0)
     closure_and_reach(mask, image, image, image, 8.0, 50.0)
     label_lookup(np.zeros(2, bool), np.zeros((4, 4), np.int32))
+    without_last_runs(mask)
     for dilated in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.float32)):  # (labels as touching_counts dilates them)
         ring_counts(dilated, np.zeros((4, 4), np.int32), 2, mask, mask)
     rounded_disparity(np.ones((4, 4)))
@@ -699,6 +700,46 @@ def closure_and_reach(drivable: np.ndarray, disparity: np.ndarray, ground: np.nd
     return _run(_closure_and_reach_loop, _closure_and_reach_numpy, drivable, disparity, ground, height,
                 np.float32(min_ground), np.float32(anomaly_height))
 
+
+
+# --- the right-most run of every row ---------------------------------------------------------------
+
+
+def _without_last_runs_loop(mask):
+    out = mask.copy()
+    h, w = mask.shape
+    for i in range(h):
+        j = w - 1
+        while j >= 0 and not mask[i, j]:
+            j -= 1
+        while j >= 0 and mask[i, j]:  # (the run, from its right end to the first gap)
+            out[i, j] = False
+            j -= 1
+    return out
+
+
+def _without_last_runs_numpy(mask):
+    out = mask.copy()
+    n = mask.shape[1]
+    has = mask.any(axis=1)
+    last = n - 1 - np.argmax(mask[:, ::-1], axis=1)  # right-most True
+    cols = np.arange(n)[None, :]
+    gap = (~mask) & (cols < last[:, None])  # (the run ends where, scanning left from ``last``, the first gap is)
+    start = np.where(gap.any(axis=1), n - 1 - np.argmax(gap[:, ::-1], axis=1) + 1, 0)
+    out[(cols >= start[:, None]) & (cols <= last[:, None]) & has[:, None]] = False
+    return out
+
+
+def without_last_runs(mask: np.ndarray) -> np.ndarray:
+    """A copy of a 2-D boolean mask with every row's right-most run of True cleared.
+
+    >>> without_last_runs(np.array([[1, 1, 0, 1, 1], [0, 0, 0, 0, 0], [1, 1, 1, 0, 0]], bool)).astype(int).tolist()
+    [[1, 1, 0, 0, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]
+    """
+    mask = np.ascontiguousarray(mask)
+    if mask.dtype != bool or mask.ndim != 2:
+        raise ValueError(f"without_last_runs takes a 2-D boolean mask, got {mask.dtype} {mask.shape}")
+    return _run(_without_last_runs_loop, _without_last_runs_numpy, mask)
 
 
 # --- the ring around every component --------------------------------------------------------------

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..masks import check_mask
 from . import matlab_compat as mc
+from ..kernels import without_last_runs
 
 __all__ = ["VDisparityLine", "LineReading", "dominant_line_reference", "read_lines_paper"]
 
@@ -87,17 +88,7 @@ def _remove_rightmost_runs(bw: np.ndarray) -> np.ndarray:
     For a thick band in the v-disparity map this removes the band's
     large-disparity edge and keeps its small-disparity one.
     """
-    out = bw.copy()
-    n = bw.shape[1]
-    has = bw.any(axis=1)
-    last = n - 1 - np.argmax(bw[:, ::-1], axis=1)  # right-most edge pixel
-    cols = np.arange(n)[None, :]
-    # the run ends where, scanning left from `last`, the first gap appears
-    gap = (~bw) & (cols < last[:, None])
-    start = np.where(gap.any(axis=1), n - 1 - np.argmax(gap[:, ::-1], axis=1) + 1, 0)
-    run = (cols >= start[:, None]) & (cols <= last[:, None]) & has[:, None]
-    out[run] = False
-    return out
+    return without_last_runs(bw)
 
 
 def _extend_line(
