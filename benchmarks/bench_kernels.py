@@ -70,6 +70,8 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
                               res.drivable, d, ground, h, dmin, a50),
         "label_lookup": (kernels._label_lookup_loop, kernels._label_lookup_numpy, *components_and_table(res.drivable)),
         "ring_counts": (kernels._ring_counts_loop, kernels._ring_counts_numpy, *rings(res.drivable)),
+        "without_last_runs": (kernels._without_last_runs_loop, kernels._without_last_runs_numpy,
+                              cv2.Canny(res.vdisparity_filtered.view(np.uint8) * 255, 50, 150, L2gradient=True) > 0),
         "rounded_disparity": (kernels._rounded_disparity_loop, kernels._rounded_disparity_numpy,
                               np.where(np.isfinite(d), d, np.inf).astype(np.float64)),
         "window_sums": (kernels._window_sums_loop, kernels._window_sums_numpy, *outer_boundaries(res.drivable), _BWAREA_LUT),
