@@ -326,6 +326,8 @@ def test_squared_distance_is_the_same_in_numba_and_numpy():
     x, y = both(kernels._squared_distance_loop, kernels._squared_distance_numpy, a, b)
     np.testing.assert_array_equal(x, y)
     assert x.shape == (40, 50) and x.dtype == np.float32
+    x, y = both(kernels._squared_distance_loop, kernels._squared_distance_numpy, a[..., :2].copy(), b[..., :2].copy())
+    np.testing.assert_array_equal(x, y)  # (any number of channels, not only Lab's three)
 
 
 def test_lookup_u16_is_the_same_in_numba_and_numpy():

@@ -176,19 +176,25 @@ def _ground_and_height_loop(disparity, along, down, lift, lift_scale, camera_hei
     ground = np.empty((h, w), np.float32)
     height = np.empty((h, w), np.float32)
     last = lift.size - 1
-    one = np.float32(1.0)
-    for i in range(h):
+    one, top, zero = np.float32(1.0), np.float32(last), np.float32(0.0)
+    index, lifted = np.empty(w, np.int64), np.empty(w, np.float32)
+    for i in range(h):  # (row by row in three loops: the table read apart, the arithmetic vectorises)
+        row, ground_row, height_row, below = disparity[i], ground[i], height[i], down[i]
         for j in range(w):
-            d = disparity[i, j]
-            t = d * lift_scale
+            t = row[j] * lift_scale
             k = 0  # (NaN and negative disparities: no correction)
-            if t >= last:
+            if t >= top:
                 k = last
-            elif t >= 0:
+            elif t >= zero:
                 k = int(t)
-            g = (along[j] + down[i]) + lift[k]
-            ground[i, j] = g
-            height[i, j] = camera_height_mm * (one - g / d) if d > 0 else np.float32(np.nan)
+            index[j] = k
+        for j in range(w):
+            lifted[j] = lift[index[j]]
+        for j in range(w):
+            g = (along[j] + below) + lifted[j]
+            ground_row[j] = g
+            d = row[j]
+            height_row[j] = camera_height_mm * (one - g / d) if d > 0 else np.float32(np.nan)
     return ground, height
 
 
@@ -967,6 +973,12 @@ def row_minmax(x: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
 def _squared_distance_loop(a, b):
     h, w, c = a.shape
     out = np.empty((h, w), np.float32)
+    if c == 3:  # (Lab: the channels written out, so that the pixels vectorise)
+        for i in range(h):
+            for j in range(w):
+                d0, d1, d2 = a[i, j, 0] - b[i, j, 0], a[i, j, 1] - b[i, j, 1], a[i, j, 2] - b[i, j, 2]
+                out[i, j] = (d0 * d0 + d1 * d1) + d2 * d2
+        return out
     for i in range(h):
         for j in range(w):
             d = a[i, j, 0] - b[i, j, 0]
