@@ -118,16 +118,12 @@ def components_with_stats(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray
     return n, labels, stats
 
 
-def touching_counts(components: np.ndarray, n: int, *masks: np.ndarray) -> list[np.ndarray]:
+def touching_counts(components: np.ndarray, n: int, first: np.ndarray, second: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each labelled component (1..n-1 of ``components``, 0 = background),
-    the number of pixels of each mask in ``masks`` on its 8-connected outer ring.
+    the number of pixels of the masks ``first`` and ``second`` on its 8-connected
+    outer ring (a ring pixel belongs to the largest label next to it).
 
-    Returns one array of length ``n`` per mask (index 0 unused)."""
+    Returns one float64 array of length ``n`` per mask (index 0 unused)."""
     label_type = np.uint16 if n < 65536 else np.float32
     ring = cv2.dilate(components.astype(label_type), np.ones((3, 3), np.uint8))  # (each pixel: the largest label next to it)
-    if len(masks) == 2:  # (the callers' case: both masks counted in one compiled pass)
-        return list(ring_counts(ring, components, n, *masks))
-    ring[components > 0] = 0
-    at = np.flatnonzero(ring != 0)  # (flat indices: one pass, no row/column pairs; a bool mask's nonzero is the fast one)
-    owner = ring.ravel()[at].astype(np.intp)
-    return [np.bincount(owner, weights=m.ravel()[at], minlength=n) for m in masks]
+    return ring_counts(ring, components, n, first, second)

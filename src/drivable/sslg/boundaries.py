@@ -197,16 +197,15 @@ def _pooled(image: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(block[::GRID, ::GRID]).view(bool)
     pad = (-h) % GRID, (-w) % GRID
     if any(pad):
-        image = np.pad(image, ((0, pad[0]), (0, pad[1])), constant_values=False if image.dtype == bool else np.nan)
-    combine = np.logical_or if image.dtype == bool else np.fmax  # (fmax: NaN only where all are)
+        image = np.pad(image, ((0, pad[0]), (0, pad[1])), constant_values=np.nan)
     rows = image.reshape(image.shape[0] // GRID, GRID, image.shape[1])  # (the rows of a block, then its columns)
     out = rows[:, 0].copy()
     for k in range(1, GRID):
-        combine(out, rows[:, k], out=out)
+        np.fmax(out, rows[:, k], out=out)  # (fmax: NaN only where all are)
     cols = out.reshape(out.shape[0], out.shape[1] // GRID, GRID)
     out = cols[..., 0].copy()
     for k in range(1, GRID):
-        combine(out, cols[..., k], out=out)
+        np.fmax(out, cols[..., k], out=out)
     return out
 
 

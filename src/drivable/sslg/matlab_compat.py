@@ -298,13 +298,16 @@ def bwarea_by_label(labels: np.ndarray, n_labels: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- misc
-def mapminmax_rows(x: np.ndarray) -> np.ndarray:
-    """MATLAB ``mapminmax(x, 0, 1)``: every row min-max normalised on its own.
+def mapminmax_rows(x: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
+    """MATLAB ``mapminmax(x, 0, 1)``: every row min-max normalised on its own,
+    of ``x`` set to 0 outside the mask ``inside`` where one is given.
 
     Rows whose values are all equal map to 0 (MATLAB's treatment of a zero range).
     """
     if x.dtype == np.float32 and x.ndim == 2 and x.shape[1] and not np.isnan(x).any():
-        return row_minmax(x)  # (R_o: one compiled pass)
+        return row_minmax(x, inside)  # (R_o: one compiled pass)
+    if inside is not None:
+        x = np.where(inside, x, np.zeros((), x.dtype))
     lo = x.min(axis=1, keepdims=True)
     rng = x.max(axis=1, keepdims=True) - lo
     out = np.zeros_like(x, dtype=np.float64)

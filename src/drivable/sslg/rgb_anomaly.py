@@ -14,7 +14,7 @@ import numpy as np
 
 from ..masks import check_map, check_mask
 from . import matlab_compat as mc
-from ..kernels import clipped_inside, row_minmax, squared_distance
+from ..kernels import clipped_inside, squared_distance
 
 __all__ = ["lab_image", "gaussian_kernel_1d", "rgb_anomaly_original", "rgb_anomaly_map", "rgb_anomaly_final"]
 
@@ -169,9 +169,7 @@ def rgb_anomaly_final(
         return clipped_inside(original, region, 1.0 / delta_e**2)
     original = np.asarray(original, np.float32)
     if normalisation == "row":
-        if original.shape[1] and not np.isnan(original).any():
-            return row_minmax(original, region)  # (kept inside the region and normalised in one pass)
-        return mc.mapminmax_rows(np.where(region, original, np.float32(0)))
+        return mc.mapminmax_rows(original, region)
     r = np.where(region, original, np.float32(0))
     lo, hi = r.min(), r.max()
     return (r - lo) / (hi - lo) if hi > lo else np.zeros_like(r)
