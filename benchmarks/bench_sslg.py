@@ -39,6 +39,7 @@ from drivable.dataset import example_data_dir  # noqa: E402
 from drivable.dataset import list_frames, read_depth, read_rgb  # noqa: E402
 from drivable.labelling import LabelJob, label_frames  # noqa: E402
 from drivable.parallel import init_worker  # noqa: E402
+from drivable.pngread import decode_png  # noqa: E402
 from drivable import kernels  # noqa: E402
 
 
@@ -59,29 +60,34 @@ def decode_times(refs, repeats: int) -> dict[str, float]:
     try:
         import imagecodecs
 
-        decoders["imagecodecs (libpng)"] = imagecodecs.png_decode
+        decoders[LIBPNG] = imagecodecs.png_decode
     except ImportError:
         pass
+    if kernels.numba_enabled() and decode_png(blobs[0][0]) is not None:
+        decoders["drivable.pngread (zlib-ng)"] = decode_png
     try:
         import pyspng
 
         decoders["pyspng (libspng)"] = lambda b: pyspng.load(b.tobytes())
     except ImportError:
         pass
-    out = {}
-    for name, fn in decoders.items():
-        times = []
-        for _ in range(repeats):
+    times: dict[str, list[float]] = {name: [] for name in decoders}
+    times[READERS] = []
+    for _ in range(repeats):  # (the decoders in turn within each round: the machine's load falls on all alike)
+        for name, fn in decoders.items():
             t = time.perf_counter()
             for rgb, depth in blobs:
                 fn(rgb), fn(depth)
-            times.append((time.perf_counter() - t) * 1000 / len(blobs))
-        out[name] = float(np.median(times))
-    t = time.perf_counter()
-    for r in refs:
-        read_rgb(r.rgb), read_depth(r.depth)
-    out["drivable's readers (as used)"] = (time.perf_counter() - t) * 1000 / len(refs)
-    return out
+            times[name].append((time.perf_counter() - t) * 1000 / len(blobs))
+        t = time.perf_counter()
+        for r in refs:
+            read_rgb(r.rgb), read_depth(r.depth)
+        times[READERS].append((time.perf_counter() - t) * 1000 / len(refs))
+    return {name: float(np.median(v)) for name, v in times.items()}
+
+
+READERS = "drivable's readers (as used)"
+LIBPNG = "imagecodecs (libpng)"
 
 
 def _timed(frame, params) -> tuple[float, dict]:
@@ -169,7 +175,7 @@ def main() -> None:
     print("PNG decode, colour + depth (ms/frame):")
     for name, ms in decode.items():
         print(f"  {name:<32}{ms:>8.2f}")
-    decode_ms = decode["drivable's readers (as used)"]
+    decode_ms = decode[READERS]
     print()
     stage_rows, totals = stage_times(frames, args.modes, args.repeats, twins=compiled)
     w = 16
@@ -185,6 +191,8 @@ def main() -> None:
         print(f"{'numba speed-up (best)':<22}" + "".join(f"{totals[m]['numpy best'] / totals[m]['best']:>{w}.2f}" for m in args.modes))
     print(f"{'frames/s, one core':<22}" + "".join(f"{1000 / totals[m]['median']:>{w}.1f}" for m in args.modes))
     print(f"{'generator / decode':<22}" + "".join(f"{totals[m]['median'] / decode_ms:>{w}.2f}" for m in args.modes))
+    if LIBPNG in decode:  # (the decode the throughput issue stated its targets by)
+        print(f"{'  / libpng decode':<22}" + "".join(f"{totals[m]['median'] / decode[LIBPNG]:>{w}.2f}" for m in args.modes))
     print()
     print("end to end, decode + label + write, process start taken out (ms/frame):")
     print(f"{'workers':<22}" + "".join(f"{m:>{w}}" for m in args.modes))
@@ -196,6 +204,8 @@ def main() -> None:
         print(f"{f'CPU ms, {n} worker' + ('s' if n > 1 else ''):<22}" + "".join(f"{c:>{w}.2f}" for _, c in row))
     first = args.workers[0]
     print(f"{f'{first} worker / decode':<22}" + "".join(f"{v / decode_ms:>{w}.2f}" for v in e2e[first]))
+    if LIBPNG in decode:
+        print(f"{'  / libpng decode':<22}" + "".join(f"{v / decode[LIBPNG]:>{w}.2f}" for v in e2e[first]))
     cores = os.cpu_count() or 1
     for n in args.workers[1:]:
         print(f"{f'speed-up {n} vs {first}':<22}" + "".join(f"{a / b:>{w}.2f}" for a, b in zip(e2e[first], e2e[n])))

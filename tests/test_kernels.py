@@ -419,3 +419,17 @@ def test_a_signal_while_numba_compiles_is_not_dropped(monkeypatch, use_numba):
     monkeypatch.setattr(kernels, "_compiled", lambda loop: kernels._row_histograms_numpy)
     np.testing.assert_array_equal(kernels.row_histograms(values, 2), np.array([[4.0, 0.0]] * 3))
     assert "_row_histograms_loop" in kernels._CALLED
+
+
+@pytest.mark.parametrize("bpp", [1, 2, 3, 4, 6, 8])
+def test_png_rows_are_unfiltered_alike_in_numba_and_numpy(bpp):
+    rng = np.random.default_rng(bpp)
+    raw = rng.integers(0, 256, (41, 1 + 19 * bpp), dtype=np.uint8)
+    raw[:, 0] = np.arange(41) % 5  # (every filter type after every other)
+    loop = {2: kernels._png_unfilter2_loop, 3: kernels._png_unfilter3_loop}.get(bpp, kernels._png_unfilter_loop)
+    for row_loop in {loop, kernels._png_unfilter_loop}:
+        a, b = np.empty((41, 19 * bpp), np.uint8), np.empty((41, 19 * bpp), np.uint8)
+        assert kernels._compiled(row_loop)(raw, a, bpp) == kernels._png_unfilter_numpy(raw, b, bpp) == -1
+        np.testing.assert_array_equal(a, b)
+    raw[7, 0] = 5
+    assert kernels.png_unfilter(raw, bpp)[1] == 7

@@ -18,6 +18,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .pngread import PNG_SIGNATURE, decode_image_bytes
+
 __all__ = [
     "DatasetError",
     "FrameRef",
@@ -133,31 +135,18 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
     return [FrameRef(n, rgbs[n], depths.get(n), labels.get(n)) for n in names]
 
 
-try:  # libpng through imagecodecs decodes PNGs a quarter faster than OpenCV here; the same pixels
-    import imagecodecs as _codecs
-except ImportError:  # pragma: no cover - OpenCV decodes everything alone
-    _codecs = None
-
-_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
 def _imread(path: Path) -> tuple[np.ndarray, bool]:
     """The image of a file and whether its colour channels are in RGB order
-    (imagecodecs' PNG decoder) rather than BGR (OpenCV's)."""
+    rather than BGR (:func:`~drivable.pngread.decode_image_bytes`)."""
     if not path.is_file():
         raise DatasetError(f"{path}: file not found")
     data = np.fromfile(str(path), dtype=np.uint8)
     if data.size == 0:
         raise DatasetError(f"{path}: empty file")
-    if _codecs is not None and data[:8].tobytes() == _PNG_MAGIC:
-        try:
-            return _codecs.png_decode(data), True
-        except Exception:  # a damaged PNG: OpenCV's verdict below names it
-            pass
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    image, is_rgb = decode_image_bytes(data)
     if image is None:
         raise DatasetError(f"{path}: unreadable or truncated image")
-    return image, False
+    return image, is_rgb
 
 
 def image_size(path: str | Path) -> tuple[int, int]:
@@ -175,7 +164,7 @@ def image_size(path: str | Path) -> tuple[int, int]:
         raise DatasetError(f"{path}: file not found")
     with path.open("rb") as fh:
         head = fh.read(24)
-    if head[:8] == b"\x89PNG\r\n\x1a\n" and len(head) == 24:
+    if head[:8] == PNG_SIGNATURE and len(head) == 24:
         return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
     image, _ = _imread(path)
     return image.shape[1], image.shape[0]

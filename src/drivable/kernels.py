@@ -29,7 +29,8 @@ import numpy as np
 __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
-    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts", "without_last_runs"]
+    "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts", "without_last_runs",
+    "png_unfilter"]
 
 
 @functools.cache
@@ -166,6 +167,8 @@ def warm_up() -> None:
     float_table.flags.writeable = False
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
         lookup_u16(float_table, depth)
+    for bpp in (1, 2, 3, 4):  # (a label, depth, colour, colour with alpha)
+        png_unfilter(np.zeros((2, 1 + 2 * bpp), np.uint8), bpp)
 
 
 # --- the ground's disparity under every pixel and the height above it -------------------------
@@ -1244,3 +1247,165 @@ def sparse_rows(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, a: np
     out, rounded = _run(_sparse_rows_loop, _sparse_rows_numpy, np.ascontiguousarray(indptr, np.int32),
                         np.ascontiguousarray(indices, np.int32), np.ascontiguousarray(data), a, int(out_rows), bool(to_uint8))
     return rounded if to_uint8 else out
+
+
+# --- undoing the filters of a PNG's rows (the decoder's second half, after the inflate) ---------------
+# PNG (ISO/IEC 15948) filters every row by one of five predictors from the bytes a
+# pixel to the left (a), above (b) and above-left (c): none, sub a, up b, average
+# (a + b) // 2, Paeth.  Every byte depends on the one a pixel before it, so a row is
+# a chain per byte of a pixel: the loops for 2 and 3 bytes per pixel (16-bit depth,
+# 8-bit RGB) keep those chains in registers; others read them back from the row.
+
+
+def _png_unfilter3_loop(raw, out, bpp):
+    h, stride = out.shape
+    zero = np.zeros(stride, np.uint8)
+    for y in range(h):
+        kind, r, o = raw[y, 0], raw[y, 1:], out[y]
+        u = out[y - 1] if y > 0 else zero
+        if kind > 4:
+            return y
+        if kind == 0 or kind == 2:
+            for i in range(stride):
+                o[i] = r[i] + u[i] if kind == 2 else r[i]
+            continue
+        a0 = a1 = a2 = c0 = c1 = c2 = np.int32(0)
+        if kind == 1:
+            for i in range(0, stride, 3):
+                a0, a1, a2 = (np.int32(r[i]) + a0) & 255, (np.int32(r[i + 1]) + a1) & 255, (np.int32(r[i + 2]) + a2) & 255
+                o[i], o[i + 1], o[i + 2] = a0, a1, a2
+            continue
+        for x in range(stride // 3):
+            i = 3 * x
+            b0, b1, b2 = np.int32(u[i]), np.int32(u[i + 1]), np.int32(u[i + 2])
+            if kind == 3:
+                v0, v1, v2 = (a0 + b0) >> 1, (a1 + b1) >> 1, (a2 + b2) >> 1
+            else:  # (Paeth: the one of a, b, c nearest a + b - c, in that order on ties)
+                p, q = b0 - c0, a0 - c0
+                pa, pb, pc = abs(p), abs(q), abs(p + q)
+                t = b0 if pb <= pc else c0
+                v0 = a0 if pa <= min(pb, pc) else t
+                p, q = b1 - c1, a1 - c1
+                pa, pb, pc = abs(p), abs(q), abs(p + q)
+                t = b1 if pb <= pc else c1
+                v1 = a1 if pa <= min(pb, pc) else t
+                p, q = b2 - c2, a2 - c2
+                pa, pb, pc = abs(p), abs(q), abs(p + q)
+                t = b2 if pb <= pc else c2
+                v2 = a2 if pa <= min(pb, pc) else t
+            a0, a1, a2 = (np.int32(r[i]) + v0) & 255, (np.int32(r[i + 1]) + v1) & 255, (np.int32(r[i + 2]) + v2) & 255
+            o[i], o[i + 1], o[i + 2] = a0, a1, a2
+            c0, c1, c2 = b0, b1, b2
+    return -1
+
+
+def _png_unfilter2_loop(raw, out, bpp):
+    h, stride = out.shape
+    zero = np.zeros(stride, np.uint8)
+    for y in range(h):
+        kind, r, o = raw[y, 0], raw[y, 1:], out[y]
+        u = out[y - 1] if y > 0 else zero
+        if kind > 4:
+            return y
+        if kind == 0 or kind == 2:
+            for i in range(stride):
+                o[i] = r[i] + u[i] if kind == 2 else r[i]
+            continue
+        a0 = a1 = c0 = c1 = np.int32(0)
+        for x in range(stride // 2):
+            i = 2 * x
+            b0, b1 = np.int32(u[i]), np.int32(u[i + 1])
+            if kind == 1:
+                v0, v1 = a0, a1
+            elif kind == 3:
+                v0, v1 = (a0 + b0) >> 1, (a1 + b1) >> 1
+            else:
+                p, q = b0 - c0, a0 - c0
+                pa, pb, pc = abs(p), abs(q), abs(p + q)
+                t = b0 if pb <= pc else c0
+                v0 = a0 if pa <= min(pb, pc) else t
+                p, q = b1 - c1, a1 - c1
+                pa, pb, pc = abs(p), abs(q), abs(p + q)
+                t = b1 if pb <= pc else c1
+                v1 = a1 if pa <= min(pb, pc) else t
+            a0, a1 = (np.int32(r[i]) + v0) & 255, (np.int32(r[i + 1]) + v1) & 255
+            o[i], o[i + 1] = a0, a1
+            c0, c1 = b0, b1
+    return -1
+
+
+def _png_unfilter_loop(raw, out, bpp):
+    h, stride = out.shape
+    zero = np.zeros(stride, np.uint8)
+    for y in range(h):
+        kind, r, o = raw[y, 0], raw[y, 1:], out[y]
+        u = out[y - 1] if y > 0 else zero
+        if kind > 4:
+            return y
+        for i in range(stride):
+            a = np.int32(o[i - bpp]) if i >= bpp else np.int32(0)
+            b = np.int32(u[i])
+            if kind == 0:
+                v = np.int32(0)
+            elif kind == 1:
+                v = a
+            elif kind == 2:
+                v = b
+            elif kind == 3:
+                v = (a + b) >> 1
+            else:
+                c = np.int32(u[i - bpp]) if i >= bpp else np.int32(0)
+                p, q = b - c, a - c
+                pa, pb, pc = abs(p), abs(q), abs(p + q)
+                t = b if pb <= pc else c
+                v = a if pa <= min(pb, pc) else t
+            o[i] = (np.int32(r[i]) + v) & 255
+    return -1
+
+
+def _png_unfilter_numpy(raw, out, bpp):
+    """Row by row; average and Paeth rows pixel by pixel (slow: for comparisons)."""
+    h, stride = out.shape
+    above = np.zeros(stride, np.uint8)
+    for y in range(h):
+        kind, r, o = raw[y, 0], raw[y, 1:], out[y]
+        if kind > 4:
+            return y
+        if kind == 0:
+            o[:] = r
+        elif kind == 1:
+            o[:] = np.cumsum(r.reshape(-1, bpp), axis=0, dtype=np.uint8).ravel()  # (uint8 sums wrap, as PNG's do)
+        elif kind == 2:
+            np.add(r, above, out=o)
+        else:
+            a, c = np.zeros(bpp, np.int32), np.zeros(bpp, np.int32)
+            ups, rows = above.astype(np.int32).reshape(-1, bpp), r.astype(np.int32).reshape(-1, bpp)
+            for x in range(stride // bpp):
+                b = ups[x]
+                if kind == 3:
+                    v = (a + b) >> 1
+                else:
+                    pa, pb, pc = np.abs(b - c), np.abs(a - c), np.abs(a + b - 2 * c)
+                    v = np.where((pa <= pb) & (pa <= pc), a, np.where(pb <= pc, b, c))
+                a, c = (rows[x] + v) & 255, b
+                o[x * bpp:(x + 1) * bpp] = a
+        above = o
+    return -1
+
+
+def png_unfilter(raw: np.ndarray, bpp: int) -> tuple[np.ndarray, int]:
+    """The bytes of a PNG image from its inflated rows: ``raw`` (H, 1 + stride) uint8,
+    each row its filter type (0 none, 1 sub, 2 up, 3 average, 4 Paeth) and its
+    filtered bytes; ``bpp`` the bytes of one pixel (PNG's predictors work a pixel
+    to the left).  Returns the (H, stride) uint8 bytes and -1, or, where a row
+    has no valid filter type, that row's index (the bytes from it on undefined).
+
+    >>> raw = np.array([[1, 10, 20, 5, 5], [2, 1, 1, 1, 1], [4, 0, 0, 1, 0]], np.uint8)
+    >>> image, bad = png_unfilter(raw, 2); image.tolist(), bad
+    ([[10, 20, 15, 25], [11, 21, 16, 26], [11, 21, 17, 26]], -1)
+    """
+    if raw.dtype != np.uint8 or raw.ndim != 2 or bpp < 1 or (raw.shape[1] - 1) % bpp:
+        raise ValueError(f"png_unfilter: (H, 1 + stride) uint8 rows of whole {bpp}-byte pixels, got {raw.dtype} {raw.shape}")
+    out = np.empty((raw.shape[0], raw.shape[1] - 1), np.uint8)
+    loop = {2: _png_unfilter2_loop, 3: _png_unfilter3_loop}.get(bpp, _png_unfilter_loop)
+    return out, int(_run(loop, _png_unfilter_numpy, raw, out, int(bpp)))

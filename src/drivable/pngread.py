@@ -1,0 +1,129 @@
+"""Decoding the PNGs of RGB-D datasets faster than libpng: zlib-ng's inflate
+(through imagecodecs) and the compiled unfiltering of
+:func:`drivable.kernels.png_unfilter`.
+
+Reading a frame's colour and depth PNGs costs more than labelling them, and
+most of a PNG decode is the inflate: zlib-ng inflates the same stream in about
+half of zlib's time (libpng's, in imagecodecs' ``png_decode`` and in OpenCV).
+:func:`decode_png` reads what RGB-D recordings hold: 8 or 16 bits per sample,
+grey, grey and alpha, RGB or RGBA, not interlaced, no transparency chunk.  For
+any other PNG, a damaged one, or where numba or zlib-ng is missing, it returns
+None, and libpng or OpenCV decides (:func:`decode_image_bytes`, which the
+dataset readers and the bag readers call, falls back in that order).  The pixels are libpng's (the tests compare
+them, filter type by filter type).
+"""
+
+from __future__ import annotations
+
+import struct
+import sys
+import zlib
+
+import cv2
+import numpy as np
+
+from .kernels import numba_enabled, png_unfilter
+
+try:
+    import imagecodecs as _codecs
+except ImportError:  # pragma: no cover - OpenCV decodes everything alone
+    _codecs = None
+_inflate = getattr(_codecs, "zlibng_decode", None) if getattr(getattr(_codecs, "ZLIBNG", None), "available", False) else None
+
+__all__ = ["decode_png", "decode_image_bytes", "PNG_SIGNATURE"]
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}
+"""Samples per pixel of the colour types read here: grey, RGB, grey + alpha, RGBA."""
+_KNOWN_CRITICAL = (b"IHDR", b"PLTE", b"IDAT", b"IEND")
+MAX_BYTES = 1 << 31
+"""The largest inflated image read here (libpng's own limit on a row count times its size)."""
+
+
+def _chunks(data: memoryview) -> tuple[tuple[int, ...], list[memoryview]] | None:
+    """IHDR's seven fields and the IDAT chunks' bodies, or None where the file is
+    not one this module reads (no IEND, a damaged IHDR, a transparency chunk, an
+    unknown critical chunk): libpng then reports or reads it."""
+    if bytes(data[:8]) != PNG_SIGNATURE:
+        return None
+    header: tuple[int, ...] | None = None
+    idat: list[memoryview] = []
+    pos = 8
+    while pos + 12 <= len(data):
+        length, kind = struct.unpack_from(">I4s", data, pos)
+        end = pos + 12 + length
+        if end > len(data) or (header is None) != (kind == b"IHDR"):
+            return None
+        if kind == b"IHDR":
+            crc = struct.unpack_from(">I", data, end - 4)[0]
+            if length != 13 or zlib.crc32(data[pos + 4:end - 4]) != crc:
+                return None
+            header = struct.unpack_from(">IIBBBBB", data, pos + 8)
+        elif kind == b"IDAT":
+            idat.append(data[pos + 8:end - 4])
+        elif kind == b"IEND":
+            return header, idat
+        elif kind == b"tRNS" or (kind[0] < 97 and kind not in _KNOWN_CRITICAL):  # (an upper-case first letter: critical)
+            return None
+        pos = end
+    return None
+
+
+def decode_png(data: bytes | np.ndarray) -> np.ndarray | None:
+    """The image of a PNG file's bytes, as libpng decodes it: (H, W) or (H, W, C)
+    uint8 or native-order uint16, channels in the file's order (RGB, RGBA); None
+    where this decoder does not read the file (see the module's note).
+
+    Examples
+    --------
+    >>> import imagecodecs
+    >>> depth = (np.arange(12, dtype=np.uint16) * 700).reshape(3, 4)
+    >>> image = decode_png(imagecodecs.png_encode(depth))
+    >>> image is None or bool((image == depth).all())
+    True
+    """
+    if _inflate is None or not numba_enabled():
+        return None
+    found = _chunks(memoryview(data).cast("B"))
+    if found is None:
+        return None
+    (width, height, bits, colour, compression, filtering, interlace), idat = found
+    if bits not in (8, 16) or colour not in _CHANNELS or compression or filtering or interlace or not width or not height:
+        return None
+    channels = _CHANNELS[colour]
+    bpp = channels * bits // 8
+    size = height * (1 + width * bpp)
+    if size > MAX_BYTES:
+        return None
+    raw = np.empty(size, np.uint8)
+    try:
+        inflated = _inflate(b"".join(idat), out=raw)
+    except Exception:  # (a damaged or short stream: libpng's verdict names it)
+        return None
+    if len(inflated) != size:
+        return None
+    image, bad_row = png_unfilter(raw.reshape(height, -1), bpp)
+    if bad_row >= 0:
+        return None
+    if bits == 16:
+        image = image.view(">u2")
+        if sys.byteorder == "little":
+            image = image.byteswap(inplace=True).view(np.uint16)
+    return image.reshape((height, width) if channels == 1 else (height, width, channels))
+
+
+def decode_image_bytes(data: np.ndarray) -> tuple[np.ndarray | None, bool]:
+    """The image of a file's bytes (uint8), and whether its colour channels are in
+    RGB order rather than BGR: a PNG by :func:`decode_png` or else libpng
+    (imagecodecs' ``png_decode``, RGB), anything else and a damaged PNG by OpenCV
+    (BGR); None where OpenCV cannot read it either."""
+    if data[:8].tobytes() == PNG_SIGNATURE:
+        image = decode_png(data)
+        if image is not None:
+            return image, True
+        if _codecs is not None:
+            try:
+                return _codecs.png_decode(data), True
+            except Exception:  # a damaged PNG: OpenCV's verdict (None) follows
+                pass
+    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED), False
