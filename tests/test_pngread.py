@@ -11,6 +11,7 @@ import pytest
 
 from drivable import kernels
 from drivable.dataset import read_depth, read_label, read_rgb
+from drivable import pngread
 from drivable.pngread import PNG_SIGNATURE, _chunks, decode_png
 
 imagecodecs = pytest.importorskip("imagecodecs")
@@ -67,9 +68,19 @@ def _image(samples: int, dtype, seed: int, shape=(23, 37)) -> np.ndarray:
     return image[..., 0] if samples == 1 else image
 
 
+INFLATERS = {name: f for name in ("deflate", "zlibng") if (f := pngread._available(name)) is not None}
+
+
+@pytest.fixture(params=sorted(INFLATERS))
+def inflater(request, monkeypatch):
+    """Each inflater this imagecodecs has (libdeflate, zlib-ng), in turn."""
+    monkeypatch.setattr(pngread, "_inflate", INFLATERS[request.param])
+    return request.param
+
+
 @pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
 @pytest.mark.parametrize("samples", [1, 2, 3, 4])
-def test_every_filter_type_decodes_as_libpng_does(samples, dtype):
+def test_every_filter_type_decodes_as_libpng_does(samples, dtype, inflater):
     image = _image(samples, dtype, seed=samples)
     kinds = [y % 5 for y in range(image.shape[0])]  # (each filter type, after each other one)
     data = encode(image, kinds)
@@ -129,7 +140,7 @@ def test_the_refusals_are_what_they_say():
 
 
 @pytest.mark.parametrize("case", list(_refusals()))
-def test_what_it_does_not_read_is_left_to_libpng(case):
+def test_what_it_does_not_read_is_left_to_libpng(case, inflater):
     assert decode_png(_refusals()[case]) is None
 
 

@@ -1,16 +1,17 @@
-"""Decoding the PNGs of RGB-D datasets faster than libpng: zlib-ng's inflate
-(through imagecodecs) and the compiled unfiltering of
+"""Decoding the PNGs of RGB-D datasets faster than libpng: libdeflate's inflate
+(or zlib-ng's; both through imagecodecs) and the compiled unfiltering of
 :func:`drivable.kernels.png_unfilter`.
 
 Reading a frame's colour and depth PNGs costs more than labelling them, and
-most of a PNG decode is the inflate: zlib-ng inflates the same stream in about
-half of zlib's time (libpng's, in imagecodecs' ``png_decode`` and in OpenCV).
-:func:`decode_png` reads what RGB-D recordings hold: 8 or 16 bits per sample,
-grey, grey and alpha, RGB or RGBA, not interlaced, no transparency chunk.  For
-any other PNG, a damaged one, or where numba or zlib-ng is missing, it returns
-None, and libpng or OpenCV decides (:func:`decode_image_bytes`, which the
-dataset readers and the bag readers call, falls back in that order).  The pixels are libpng's (the tests compare
-them, filter type by filter type).
+most of a PNG decode is the inflate: libdeflate inflates the same stream in
+about half of zlib's time (libpng's, in imagecodecs' ``png_decode`` and in
+OpenCV), zlib-ng in about two thirds of it.  :func:`decode_png` reads what
+RGB-D recordings hold: 8 or 16 bits per sample, grey, grey and alpha, RGB or
+RGBA, not interlaced, no transparency chunk.  For any other PNG, a damaged
+one, or where numba or both inflaters are missing, it returns None, and libpng
+or OpenCV decides (:func:`decode_image_bytes`, which the dataset readers and
+the bag readers call, falls back in that order).  The pixels are libpng's (the
+tests compare them, filter type by filter type).
 """
 
 from __future__ import annotations
@@ -28,7 +29,15 @@ try:
     import imagecodecs as _codecs
 except ImportError:  # pragma: no cover - OpenCV decodes everything alone
     _codecs = None
-_inflate = getattr(_codecs, "zlibng_decode", None) if getattr(getattr(_codecs, "ZLIBNG", None), "available", False) else None
+
+
+def _available(codec: str):
+    """imagecodecs' ``<codec>_decode`` where this build has the codec, else None."""
+    return getattr(_codecs, f"{codec}_decode", None) if getattr(getattr(_codecs, codec.upper(), None), "available", False) else None
+
+
+_inflate = _available("deflate") or _available("zlibng")
+"""libdeflate (the whole stream at once, into a buffer of the known size), or zlib-ng."""
 
 __all__ = ["decode_png", "decode_image_bytes", "PNG_SIGNATURE"]
 
