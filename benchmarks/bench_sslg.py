@@ -39,8 +39,8 @@ from drivable.dataset import example_data_dir  # noqa: E402
 from drivable.dataset import list_frames, read_depth, read_rgb  # noqa: E402
 from drivable.labelling import LabelJob, label_frames  # noqa: E402
 from drivable.parallel import init_worker  # noqa: E402
-from drivable import pngread  # noqa: E402
-from drivable.pngread import decode_png  # noqa: E402
+from drivable import png as pngfile  # noqa: E402
+from drivable.png import decode_png  # noqa: E402
 from drivable import kernels  # noqa: E402
 
 
@@ -65,8 +65,8 @@ def decode_times(refs, repeats: int) -> dict[str, float]:
     except ImportError:
         pass
     if kernels.numba_enabled() and decode_png(blobs[0][0]) is not None:
-        inflater = {"deflate_decode": "libdeflate", "zlibng_decode": "zlib-ng"}.get(pngread._inflate.__name__, "?")
-        decoders[f"drivable.pngread ({inflater})"] = decode_png
+        inflater = {"deflate_decode": "libdeflate", "zlibng_decode": "zlib-ng"}.get(pngfile._inflate.__name__, "?")
+        decoders[f"drivable.png ({inflater})"] = decode_png
     try:
         import pyspng
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .pngread import PNG_SIGNATURE, decode_image_bytes
+from .png import PNG_SIGNATURE, decode_image_bytes, encode_png
 
 __all__ = [
     "DatasetError",
@@ -137,7 +137,7 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
 
 def _imread(path: Path) -> tuple[np.ndarray, bool]:
     """The image of a file and whether its colour channels are in RGB order
-    rather than BGR (:func:`~drivable.pngread.decode_image_bytes`)."""
+    rather than BGR (:func:`~drivable.png.decode_image_bytes`)."""
     if not path.is_file():
         raise DatasetError(f"{path}: file not found")
     data = np.fromfile(str(path), dtype=np.uint8)
@@ -252,15 +252,21 @@ def write_bytes(path: str | Path, data: bytes) -> None:
 
 
 def write_png(path: str | Path, image: np.ndarray, rgb: bool = False, params: list[int] | None = None) -> None:
-    """Write a PNG atomically (a temporary file, then a rename); ``rgb`` images are RGB order.
-
-    ``params`` are OpenCV's encoder flags (e.g. compression level)."""
-    if rgb:
-        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, buf = cv2.imencode(".png", image, params or [])
-    if not ok:
-        raise DatasetError(f"{path}: could not encode PNG")
-    write_bytes(Path(path), buf.tobytes())
+    """Write a PNG atomically (a temporary file, then a rename); ``rgb`` images are
+    RGB order, other colour images OpenCV's BGR.  Encoded by
+    :func:`~drivable.png.encode_png` (half of OpenCV's time, smaller files), by
+    OpenCV where ``params`` (OpenCV's encoder flags) are given or libdeflate is missing."""
+    data = None
+    if params is None and image.dtype in (np.uint8, np.uint16) and (image.ndim == 2 or (image.ndim == 3 and image.shape[2] <= 4)):
+        colour = image.ndim == 3 and image.shape[2] >= 3
+        data = encode_png(cv2.cvtColor(image, cv2.COLOR_BGRA2RGBA if image.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+                          if colour and not rgb else image)
+    if data is None:
+        ok, buf = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if rgb else image, params or [])
+        if not ok:
+            raise DatasetError(f"{path}: could not encode PNG")
+        data = buf.tobytes()
+    write_bytes(Path(path), data)
 
 
 def write_json(path: str | Path, record: dict) -> None:

@@ -212,8 +212,8 @@ def label_frames(refs: list[FrameRef], job: LabelJob, workers: int = 1, progress
 READ_THREADS = 2
 """Threads a single worker decodes the next frames in: the PNG decoders release
 the GIL, and decoding a frame takes longer than labelling it, so two decode while
-the worker labels (on two cores: 31 ms of decoding and 16 of labelling a GMRPD
-frame share them)."""
+the worker labels (on two cores: some 15 ms of decoding and 10 of labelling a
+GMRPD frame in default mode share them)."""
 READ_AHEAD = 2 * READ_THREADS
 """Frames a single worker has in decoding ahead of the one it labels."""
 

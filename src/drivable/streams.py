@@ -27,7 +27,7 @@ import numpy as np
 from .cameras import camera_from_ros
 from .dataset import DatasetError
 from .geometry import CameraModel
-from .pngread import decode_image_bytes
+from .png import decode_image_bytes
 
 __all__ = [
     "RGBDFrame",

@@ -5,8 +5,6 @@ from __future__ import annotations
 from dataclasses import asdict
 from pathlib import Path
 
-import cv2
-
 from ..cameras import write_camera_json
 from ..dataset import write_bytes, write_json, write_png
 from ..outputs import open_output_dir
@@ -17,12 +15,6 @@ from .sequence import Motion, scene_at, sequence_start
 
 __all__ = ["generate_dataset"]
 
-_FAST_PNG_RGB = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
-                 cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
-
-_FAST_PNG_DEPTH = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]
-
-
 
 def _write_frame(args: tuple[int, int, Path, SynthConfig, tuple[int, Motion] | None]) -> str:
     index, seed, out, config, sequence = args
@@ -32,10 +24,10 @@ def _write_frame(args: tuple[int, int, Path, SynthConfig, tuple[int, Motion] | N
         scene = scene_at(sequence_start(scene, n, motion), index, motion)
     frame = render_frame(scene, config)
     name = f"synth{index:05d}.png"
-    write_png(out / "rgb" / name, frame["rgb"], rgb=True, params=_FAST_PNG_RGB)
-    write_png(out / "depth_u16" / name, frame["depth_mm"], params=_FAST_PNG_DEPTH)
-    write_png(out / "depth_u8" / name, frame["depth_u8"], params=_FAST_PNG_DEPTH)
-    write_png(out / "label" / name, frame["label"], params=_FAST_PNG_DEPTH)
+    write_png(out / "rgb" / name, frame["rgb"], rgb=True)
+    write_png(out / "depth_u16" / name, frame["depth_mm"])
+    write_png(out / "depth_u8" / name, frame["depth_u8"])
+    write_png(out / "label" / name, frame["label"])
     write_json(_record_path(out, index), {"name": name, **frame["record"]})  # last: it marks the frame as finished
     return name
 

@@ -1,18 +1,20 @@
-"""The fast PNG decoder (zlib-ng and compiled unfiltering) against libpng, on files
-written here with every filter type, and its refusals (None: libpng decides)."""
+"""The fast PNG decoder (libdeflate or zlib-ng, compiled unfiltering) against libpng,
+on files written here with every filter type, and its refusals (None: libpng
+decides); the encoder, read back by libpng and OpenCV."""
 
 from __future__ import annotations
 
 import struct
 import zlib
 
+import cv2
 import numpy as np
 import pytest
 
 from drivable import kernels
-from drivable.dataset import read_depth, read_label, read_rgb
-from drivable import pngread
-from drivable.pngread import PNG_SIGNATURE, _chunks, decode_png
+from drivable.dataset import read_depth, read_label, read_rgb, write_png
+from drivable import png as pngfile
+from drivable.png import PNG_SIGNATURE, _chunks, decode_png, encode_png
 
 imagecodecs = pytest.importorskip("imagecodecs")
 pytest.importorskip("numba", reason="the decoder's unfiltering is compiled (pip install 'drivable[fast]')")
@@ -68,13 +70,13 @@ def _image(samples: int, dtype, seed: int, shape=(23, 37)) -> np.ndarray:
     return image[..., 0] if samples == 1 else image
 
 
-INFLATERS = {name: f for name in ("deflate", "zlibng") if (f := pngread._available(name)) is not None}
+INFLATERS = {name: f for name in ("deflate", "zlibng") if (f := pngfile._available(name)) is not None}
 
 
 @pytest.fixture(params=sorted(INFLATERS))
 def inflater(request, monkeypatch):
     """Each inflater this imagecodecs has (libdeflate, zlib-ng), in turn."""
-    monkeypatch.setattr(pngread, "_inflate", INFLATERS[request.param])
+    monkeypatch.setattr(pngfile, "_inflate", INFLATERS[request.param])
     return request.param
 
 
@@ -157,3 +159,37 @@ def test_a_damaged_png_is_still_named(tmp_path):
     path.write_bytes(data[: len(data) - 30])
     with pytest.raises(Exception, match="broken.png"):
         read_depth(path)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize("samples", [1, 2, 3, 4])
+def test_what_it_encodes_libpng_and_opencv_read_back(samples, dtype):
+    image = _image(samples, dtype, seed=10 + samples, shape=(31, 45))
+    data = encode_png(image)
+    assert data is not None
+    np.testing.assert_array_equal(imagecodecs.png_decode(data), image)
+    np.testing.assert_array_equal(decode_png(data), image)
+    back = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)  # (BGR order; grey and alpha as BGRA)
+    expected = image if samples == 1 else image[..., {2: [0, 0, 0, 1], 3: [2, 1, 0], 4: [2, 1, 0, 3]}[samples]]
+    np.testing.assert_array_equal(back, expected)
+
+
+def test_write_png_keeps_its_colour_orders_and_falls_back_to_opencv(tmp_path, monkeypatch):
+    rgb = _image(3, np.uint8, seed=4)
+    write_png(tmp_path / "rgb.png", rgb, rgb=True)
+    write_png(tmp_path / "bgr.png", rgb[..., ::-1])  # (a colour image without rgb=True is OpenCV's BGR)
+    for name in ("rgb.png", "bgr.png"):
+        np.testing.assert_array_equal(read_rgb(tmp_path / name), rgb)
+    fast = (tmp_path / "rgb.png").read_bytes()
+    monkeypatch.setattr(pngfile, "_deflate", None)
+    monkeypatch.setattr(pngfile, "_zlibng_deflate", None)
+    assert encode_png(rgb) is None
+    write_png(tmp_path / "opencv.png", rgb, rgb=True)
+    assert (tmp_path / "opencv.png").read_bytes() != fast
+    np.testing.assert_array_equal(read_rgb(tmp_path / "opencv.png"), rgb)
+
+
+def test_bad_images_are_refused_by_the_encoder():
+    for bad in (np.zeros((4, 4), np.float32), np.zeros((4, 4, 5), np.uint8), np.zeros((0, 4), np.uint8), np.zeros(4, np.uint8)):
+        with pytest.raises(ValueError, match="encode_png"):
+            encode_png(bad)

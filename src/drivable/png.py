@@ -1,6 +1,7 @@
-"""Decoding the PNGs of RGB-D datasets faster than libpng: libdeflate's inflate
-(or zlib-ng's; both through imagecodecs) and the compiled unfiltering of
-:func:`drivable.kernels.png_unfilter`.
+"""PNG files, read and written faster than libpng does: the decoder with
+libdeflate's inflate (or zlib-ng's; both through imagecodecs) and the compiled
+unfiltering of :func:`drivable.kernels.png_unfilter`; the encoder with the sub
+filter and libdeflate's or zlib-ng's fast levels.
 
 Reading a frame's colour and depth PNGs costs more than labelling them, and
 most of a PNG decode is the inflate: libdeflate inflates the same stream in
@@ -12,6 +13,11 @@ one, or where numba or both inflaters are missing, it returns None, and libpng
 or OpenCV decides (:func:`decode_image_bytes`, which the dataset readers and
 the bag readers call, falls back in that order).  The pixels are libpng's (the
 tests compare them, filter type by filter type).
+
+:func:`encode_png` writes the same kinds of images in about half of OpenCV's
+time, into files a tenth smaller than OpenCV's default ones (a GMRPD frame's
+colour and depth): every row filtered by its left neighbour (PNG's sub
+filter, one numpy subtraction), compressed as ``ENCODE_LEVELS`` says.
 """
 
 from __future__ import annotations
@@ -38,12 +44,15 @@ def _available(codec: str):
 
 _inflate = _available("deflate") or _available("zlibng")
 """libdeflate (the whole stream at once, into a buffer of the known size), or zlib-ng."""
+_deflate = _codecs.deflate_encode if _available("deflate") is not None else None
+_zlibng_deflate = _codecs.zlibng_encode if _available("zlibng") is not None else None
 
-__all__ = ["decode_png", "decode_image_bytes", "PNG_SIGNATURE"]
+__all__ = ["decode_png", "decode_image_bytes", "encode_png", "PNG_SIGNATURE"]
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}
 """Samples per pixel of the colour types read here: grey, RGB, grey + alpha, RGBA."""
+_COLOUR_TYPE = {n: kind for kind, n in _CHANNELS.items()}
 _KNOWN_CRITICAL = (b"IHDR", b"PLTE", b"IDAT", b"IEND")
 MAX_BYTES = 1 << 31
 """The largest inflated image read here (libpng's own limit on a row count times its size)."""
@@ -136,3 +145,53 @@ def decode_image_bytes(data: np.ndarray) -> tuple[np.ndarray | None, bool]:
             except Exception:  # a damaged PNG: OpenCV's verdict (None) follows
                 pass
     return cv2.imdecode(data, cv2.IMREAD_UNCHANGED), False
+
+
+ENCODE_LEVELS = {"libdeflate": 1, "zlib-ng": 2}
+"""The compression level of each deflater in :func:`encode_png`: libdeflate's 1
+for colour and 16-bit images (GMRPD frames a tenth smaller than OpenCV's default
+PNGs in half the time; each level above costs more time than it saves bytes),
+zlib-ng's 2 for one byte per pixel (labels, masks, normalised depth: long runs,
+which zlib-ng's matcher takes in a fifth to two thirds of libdeflate's time)."""
+
+
+def _compressed(filtered: np.ndarray, bpp: int) -> bytes | None:
+    """The zlib stream of the filtered rows, by the deflater that suits them; None without either."""
+    if _zlibng_deflate is not None and (bpp == 1 or _deflate is None):
+        return _zlibng_deflate(filtered, level=ENCODE_LEVELS["zlib-ng"])
+    return None if _deflate is None else _deflate(filtered, level=ENCODE_LEVELS["libdeflate"])
+
+
+def _chunk(kind: bytes, body: bytes | np.ndarray) -> bytes:
+    return b"".join((struct.pack(">I4s", len(body), kind), body, struct.pack(">I", zlib.crc32(body, zlib.crc32(kind)))))
+
+
+def encode_png(image: np.ndarray) -> bytes | None:
+    """A PNG file's bytes for an (H, W) or (H, W, C) uint8 or uint16 image, C of
+    1 to 4 (grey, grey and alpha, RGB, RGBA, in that order); None where
+    imagecodecs has neither libdeflate nor zlib-ng (OpenCV then encodes:
+    :func:`drivable.dataset.write_png`).
+
+    Examples
+    --------
+    >>> import imagecodecs
+    >>> depth = (np.arange(12, dtype=np.uint16) * 700).reshape(3, 4)
+    >>> data = encode_png(depth)
+    >>> data is None or bool((imagecodecs.png_decode(data) == depth).all())
+    True
+    """
+    channels = 1 if image.ndim == 2 else image.shape[2] if image.ndim == 3 else 0
+    if image.dtype not in (np.uint8, np.uint16) or channels not in _COLOUR_TYPE or 0 in image.shape[:2]:
+        raise ValueError(f"encode_png: an (H, W) or (H, W, 1-4) uint8 or uint16 image, got {image.dtype} {image.shape}")
+    h, w = image.shape[:2]
+    rows = np.ascontiguousarray(image, ">u2" if image.dtype == np.uint16 else np.uint8).view(np.uint8).reshape(h, -1)
+    bpp = channels * image.itemsize
+    filtered = np.empty((h, rows.shape[1] + 1), np.uint8)
+    filtered[:, 0] = 1  # (sub: each byte less the one a pixel to its left, modulo 256)
+    filtered[:, 1:1 + bpp] = rows[:, :bpp]
+    np.subtract(rows[:, bpp:], rows[:, :-bpp], out=filtered[:, 1 + bpp:])
+    stream = _compressed(filtered, bpp)
+    if stream is None:
+        return None
+    header = struct.pack(">IIBBBBB", w, h, 8 * image.itemsize, _COLOUR_TYPE[channels], 0, 0, 0)
+    return b"".join((PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", stream), _chunk(b"IEND", b"")))
