@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
+from ..masks import bounding_slices
 from ..kernels import (  # (round_half_away: MATLAB's round, shared with the kernels' numpy twins)
     canny_maxima, hough_votes, label_lookup, level_counts, round_half_away, row_minmax, sparse_rows, window_sums,
 )
@@ -316,13 +317,21 @@ def mapminmax_rows(x: np.ndarray, inside: np.ndarray | None = None) -> np.ndarra
 
 
 def medfilt2_binary(mask: np.ndarray, size: int = 5) -> np.ndarray:
-    """MATLAB ``medfilt2(mask, [size size])`` for a 0/1 mask (zero-padded borders)."""
+    """MATLAB ``medfilt2(mask, [size size])`` for a 0/1 mask (zero-padded borders).
+
+    Counted only around the True pixels (their bounding box, widened by the
+    window): farther away a window holds none, and the median is 0."""
+    out = np.zeros(mask.shape, bool)
+    roi = bounding_slices(mask, margin=size // 2)  # (a sparse anomaly mask: a fraction of the image)
+    if roi is None:
+        return out
     small = size * size <= 255  # (the count fits in 8 bits: four times less to add up than in float)
-    src = np.ascontiguousarray(mask, bool).view(np.uint8) if small else mask.astype(np.float32)
+    src = np.ascontiguousarray(mask[roi], bool).view(np.uint8) if small else mask[roi].astype(np.float32)
     count = cv2.boxFilter(src, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
     # (a whole count exceeds half the window where it exceeds its whole part: an integer
     # comparison, ten times faster than one of uint8 counts with a float)
-    return count > (size * size) // 2 if small else count > (size * size) / 2.0
+    out[roi] = count > (size * size) // 2 if small else count > (size * size) / 2.0
+    return out
 
 
 _SRGB_LINEAR_LUT = np.where(
