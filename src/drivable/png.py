@@ -152,7 +152,8 @@ ENCODE_LEVELS = {"libdeflate": 1, "zlib-ng": 2}
 for colour and 16-bit images (GMRPD frames a tenth smaller than OpenCV's default
 PNGs in half the time; each level above costs more time than it saves bytes),
 zlib-ng's 2 for one byte per pixel (labels, masks, normalised depth: long runs,
-which zlib-ng's matcher takes in a fifth to two thirds of libdeflate's time)."""
+which zlib-ng's matcher takes in a tenth (labels) to nine tenths (8-bit depth)
+of libdeflate's time, into files as small)."""
 
 
 def _compressed(filtered: np.ndarray, bpp: int) -> bytes | None:
