@@ -15,7 +15,6 @@ crop is resized).
 from __future__ import annotations
 
 import functools
-
 from dataclasses import asdict, dataclass, replace
 from typing import Literal
 
@@ -139,6 +138,21 @@ RGB-D cameras (stereo, structured light: growing with Z^2), as large as GMRPD's
 D415 has it (0.25 px at f b = 75340 px mm: 3.3 mm at 1 m, 12.5 cm at 6.1 m)."""
 
 
+def _millimetres(raw: np.ndarray, scale_mm: float) -> np.ndarray:
+    """``raw * scale_mm`` rounded to uint16 millimetres; 0 where not finite or out of range."""
+    mm = raw * scale_mm
+    mm[~np.isfinite(mm) | (mm > np.iinfo(np.uint16).max) | (mm < 0)] = 0
+    return np.rint(mm).astype(np.uint16)
+
+
+@functools.lru_cache(maxsize=8)
+def _millimetres_of_u16(scale_mm: float) -> np.ndarray:
+    """:func:`_millimetres` of every uint16 value, a table (half the time of the arithmetic per frame)."""
+    table = _millimetres(np.arange(65536, dtype=np.float64), scale_mm)
+    table.flags.writeable = False
+    return table
+
+
 @dataclass(frozen=True)
 class CameraModel:
     """A pinhole RGB-D camera whose depth is registered to its colour image, in
@@ -240,11 +254,9 @@ class CameraModel:
         >>> CameraModel(depth_scale_mm=0.2).depth_to_mm(np.array([[0, 5000, 12345]], np.uint16)).tolist()
         [[0, 1000, 2469]]
         """
-        if self.depth_scale_mm == 1.0 and raw.dtype == np.uint16:
-            return raw
-        mm = np.asarray(raw, np.float64) * self.depth_scale_mm
-        mm[~np.isfinite(mm) | (mm > np.iinfo(np.uint16).max) | (mm < 0)] = 0
-        return np.rint(mm).astype(np.uint16)
+        if raw.dtype == np.uint16:
+            return raw if self.depth_scale_mm == 1.0 else np.take(_millimetres_of_u16(self.depth_scale_mm), raw)
+        return _millimetres(np.asarray(raw, np.float64), self.depth_scale_mm)
 
     def as_dict(self) -> dict:
         return asdict(self)
