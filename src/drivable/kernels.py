@@ -1270,8 +1270,9 @@ def _png_unfilter3_loop(raw, out, bpp):
                 o[i] = r[i] + u[i] if kind == 2 else r[i]
             continue
         a0 = a1 = a2 = c0 = c1 = c2 = np.int32(0)
-        if kind == 1:
-            for i in range(0, stride, 3):
+        if kind == 1:  # (a loop of its own: 2.5x faster than in the one below; Paeth there, apart, slower)
+            for x in range(stride // 3):
+                i = 3 * x
                 a0, a1, a2 = (np.int32(r[i]) + a0) & 255, (np.int32(r[i + 1]) + a1) & 255, (np.int32(r[i + 2]) + a2) & 255
                 o[i], o[i + 1], o[i + 2] = a0, a1, a2
             continue
@@ -1312,12 +1313,16 @@ def _png_unfilter2_loop(raw, out, bpp):
                 o[i] = r[i] + u[i] if kind == 2 else r[i]
             continue
         a0 = a1 = c0 = c1 = np.int32(0)
+        if kind == 1:
+            for x in range(stride // 2):
+                i = 2 * x
+                a0, a1 = (np.int32(r[i]) + a0) & 255, (np.int32(r[i + 1]) + a1) & 255
+                o[i], o[i + 1] = a0, a1
+            continue
         for x in range(stride // 2):
             i = 2 * x
             b0, b1 = np.int32(u[i]), np.int32(u[i + 1])
-            if kind == 1:
-                v0, v1 = a0, a1
-            elif kind == 3:
+            if kind == 3:
                 v0, v1 = (a0 + b0) >> 1, (a1 + b1) >> 1
             else:
                 p, q = b0 - c0, a0 - c0
