@@ -55,7 +55,7 @@ _CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}
 _COLOUR_TYPE = {n: kind for kind, n in _CHANNELS.items()}
 _KNOWN_CRITICAL = (b"IHDR", b"PLTE", b"IDAT", b"IEND")
 MAX_BYTES = 1 << 31
-"""The largest inflated image read here (libpng's own limit on a row count times its size)."""
+"""The largest inflated image read here (2 GiB); larger ones are left to libpng."""
 
 
 def _chunks(data: memoryview) -> tuple[tuple[int, ...], list[memoryview]] | None:
@@ -102,7 +102,7 @@ def decode_png(data: bytes | np.ndarray) -> np.ndarray | None:
     """
     if _inflate is None or not numba_enabled():
         return None
-    found = _chunks(memoryview(data).cast("B"))
+    found = _chunks(memoryview(np.ascontiguousarray(data) if isinstance(data, np.ndarray) else data).cast("B"))
     if found is None:
         return None
     (width, height, bits, colour, compression, filtering, interlace), idat = found
