@@ -146,11 +146,13 @@ def test_what_it_does_not_read_is_left_to_libpng(case, inflater):
     assert decode_png(_refusals()[case]) is None
 
 
-def test_without_numba_libpng_decodes():
+def test_without_numba_libpng_decodes(monkeypatch):
     data = encode(_image(1, np.uint16, seed=1), [4] * 23)
     with kernels.numba_switched(False):
         assert decode_png(data) is None
     assert decode_png(data) is not None
+    monkeypatch.setitem(kernels._NOT_COMPILED, "_png_unfilter2_loop", "NumbaError: (a test)")
+    assert decode_png(data) is None  # (a loop numba could not compile: its slow twin is not used for reading)
 
 
 def test_a_damaged_png_is_still_named(tmp_path):

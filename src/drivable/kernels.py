@@ -30,7 +30,7 @@ __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "l
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
     "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts", "without_last_runs",
-    "png_unfilter"]
+    "png_unfilter", "png_unfilter_compiled"]
 
 
 @functools.cache
@@ -1414,3 +1414,11 @@ def png_unfilter(raw: np.ndarray, bpp: int) -> tuple[np.ndarray, int]:
     out = np.empty((raw.shape[0], raw.shape[1] - 1), np.uint8)
     loop = {2: _png_unfilter2_loop, 3: _png_unfilter3_loop}.get(bpp, _png_unfilter_loop)
     return out, int(_run(loop, _png_unfilter_numpy, raw, out, int(bpp)))
+
+
+def png_unfilter_compiled() -> bool:
+    """Whether :func:`png_unfilter` runs compiled here: numba is on and none of its
+    loops failed to compile (its numpy twin loops over the pixels of average and
+    Paeth rows in Python: seconds a frame, so the PNG reader leaves those to libpng)."""
+    return numba_enabled() and not any(
+        loop.__name__ in _NOT_COMPILED for loop in (_png_unfilter_loop, _png_unfilter2_loop, _png_unfilter3_loop))

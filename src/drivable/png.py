@@ -9,7 +9,8 @@ about half of zlib's time (libpng's, in imagecodecs' ``png_decode`` and in
 OpenCV), zlib-ng in about two thirds of it.  :func:`decode_png` reads what
 RGB-D recordings hold: 8 or 16 bits per sample, grey, grey and alpha, RGB or
 RGBA, not interlaced, no transparency chunk.  For any other PNG, a damaged
-one, or where numba or both inflaters are missing, it returns None, and libpng
+one, or where numba (or its compiled unfiltering) or both inflaters are missing,
+it returns None, and libpng
 or OpenCV decides (:func:`decode_image_bytes`, which the dataset readers and
 the bag readers call, falls back in that order).  The pixels are libpng's (the
 tests compare them, filter type by filter type).
@@ -29,7 +30,7 @@ import zlib
 import cv2
 import numpy as np
 
-from .kernels import numba_enabled, png_unfilter
+from .kernels import png_unfilter, png_unfilter_compiled
 
 try:
     import imagecodecs as _codecs
@@ -100,7 +101,7 @@ def decode_png(data: bytes | np.ndarray) -> np.ndarray | None:
     >>> image is None or bool((image == depth).all())
     True
     """
-    if _inflate is None or not numba_enabled():
+    if _inflate is None or not png_unfilter_compiled():
         return None
     found = _chunks(memoryview(np.ascontiguousarray(data) if isinstance(data, np.ndarray) else data).cast("B"))
     if found is None:
