@@ -9,11 +9,11 @@ about half of zlib's time (libpng's, in imagecodecs' ``png_decode`` and in
 OpenCV), zlib-ng in about two thirds of it.  :func:`decode_png` reads what
 RGB-D recordings hold: 8 or 16 bits per sample, grey, grey and alpha, RGB or
 RGBA, not interlaced, no transparency chunk.  For any other PNG, a damaged
-one, or where numba (or its compiled unfiltering) or both inflaters are missing,
-it returns None, and libpng
-or OpenCV decides (:func:`decode_image_bytes`, which the dataset readers and
-the bag readers call, falls back in that order).  The pixels are libpng's (the
-tests compare them, filter type by filter type).
+one, or where numba (or its compiled unfiltering) or both inflaters are
+missing, it returns None, and libpng or OpenCV decides
+(:func:`decode_image_bytes`, which the dataset readers and the bag readers
+call, falls back in that order).  The pixels are libpng's (the tests compare
+them, filter type by filter type).
 
 :func:`encode_png` writes the same kinds of images in about half of OpenCV's
 time, into files a tenth smaller than OpenCV's default ones (a GMRPD frame's
