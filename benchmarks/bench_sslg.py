@@ -64,7 +64,7 @@ def decode_times(refs, repeats: int) -> dict[str, float]:
         decoders[LIBPNG] = imagecodecs.png_decode
     except ImportError:
         pass
-    if kernels.numba_enabled() and decode_png(blobs[0][0]) is not None:
+    if decode_png(blobs[0][0]) is not None:  # (numba there, its kernel compiled)
         inflater = {"deflate_decode": "libdeflate", "zlibng_decode": "zlib-ng"}.get(pngfile._inflate.__name__, "?")
         decoders[f"drivable.png ({inflater})"] = decode_png
     try:

@@ -195,3 +195,12 @@ def test_bad_images_are_refused_by_the_encoder():
     for bad in (np.zeros((4, 4), np.float32), np.zeros((4, 4, 5), np.uint8), np.zeros((0, 4), np.uint8), np.zeros(4, np.uint8)):
         with pytest.raises(ValueError, match="encode_png"):
             encode_png(bad)
+
+
+def test_images_opencv_decodes_come_back_in_rgb_order(tmp_path):
+    rgb = _image(3, np.uint8, seed=5)
+    cv2.imwrite(str(tmp_path / "colour.bmp"), rgb[..., ::-1])  # (not a PNG: OpenCV reads it, as BGR)
+    np.testing.assert_array_equal(read_rgb(tmp_path / "colour.bmp"), rgb)
+    rgba = _image(4, np.uint8, seed=6)
+    data = np.frombuffer(cv2.imencode(".tiff", rgba[..., [2, 1, 0, 3]])[1], np.uint8)
+    np.testing.assert_array_equal(pngfile.decode_image_bytes(data), rgba)

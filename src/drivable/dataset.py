@@ -135,18 +135,17 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
     return [FrameRef(n, rgbs[n], depths.get(n), labels.get(n)) for n in names]
 
 
-def _imread(path: Path) -> tuple[np.ndarray, bool]:
-    """The image of a file and whether its colour channels are in RGB order
-    rather than BGR (:func:`~drivable.png.decode_image_bytes`)."""
+def _imread(path: Path) -> np.ndarray:
+    """The image of a file, colour channels in RGB(A) order (:func:`~drivable.png.decode_image_bytes`)."""
     if not path.is_file():
         raise DatasetError(f"{path}: file not found")
     data = np.fromfile(str(path), dtype=np.uint8)
     if data.size == 0:
         raise DatasetError(f"{path}: empty file")
-    image, is_rgb = decode_image_bytes(data)
+    image = decode_image_bytes(data)
     if image is None:
         raise DatasetError(f"{path}: unreadable or truncated image")
-    return image, is_rgb
+    return image
 
 
 def image_size(path: str | Path) -> tuple[int, int]:
@@ -166,27 +165,25 @@ def image_size(path: str | Path) -> tuple[int, int]:
         head = fh.read(24)
     if head[:8] == PNG_SIGNATURE and len(head) == 24:
         return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-    image, _ = _imread(path)
+    image = _imread(path)
     return image.shape[1], image.shape[0]
 
 
 def read_rgb(path: str | Path) -> np.ndarray:
     """An 8-bit colour image as HxWx3 uint8 RGB (an alpha channel is dropped)."""
     path = Path(path)
-    image, is_rgb = _imread(path)
+    image = _imread(path)
     if image.dtype != np.uint8:
         raise DatasetError(f"{path}: colour image must be 8-bit, got {image.dtype}")
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise DatasetError(f"{path}: expected a 3-channel colour image, got shape {image.shape}")
-    if is_rgb:
-        return image if image.shape[2] == 3 else np.ascontiguousarray(image[..., :3])
-    return cv2.cvtColor(image, cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+    return image if image.shape[2] == 3 else np.ascontiguousarray(image[..., :3])
 
 
 def read_depth(path: str | Path) -> np.ndarray:
     """A depth image as HxW uint16 millimetres (0 = no measurement)."""
     path = Path(path)
-    image, _ = _imread(path)
+    image = _imread(path)
     if image.ndim != 2:
         raise DatasetError(f"{path}: depth must be single-channel, got shape {image.shape}")
     if image.dtype == np.uint8:
@@ -202,7 +199,7 @@ def read_label(path: str | Path, ignore_index: int | None = None) -> np.ndarray:
     """A label map as HxW uint8 with values 0 (unknown), 1 (drivable), 2 (anomaly)
     (and ``ignore_index``, when given, for pixels to leave out)."""
     path = Path(path)
-    image, _ = _imread(path)
+    image = _imread(path)
     if image.ndim == 3:
         if not (np.all(image[..., :1] == image[..., 1:3])):
             raise DatasetError(f"{path}: label must be single-channel (0/1/2), got a colour image")
@@ -257,10 +254,12 @@ def write_png(path: str | Path, image: np.ndarray, rgb: bool = False, params: li
     :func:`~drivable.png.encode_png` (half of OpenCV's time, smaller files), by
     OpenCV where ``params`` (OpenCV's encoder flags) are given or libdeflate is missing."""
     data = None
-    if params is None and image.dtype in (np.uint8, np.uint16) and (image.ndim == 2 or (image.ndim == 3 and image.shape[2] <= 4)):
-        colour = image.ndim == 3 and image.shape[2] >= 3
-        data = encode_png(cv2.cvtColor(image, cv2.COLOR_BGRA2RGBA if image.shape[2] == 4 else cv2.COLOR_BGR2RGB)
-                          if colour and not rgb else image)
+    if params is None:
+        bgr = not rgb and image.ndim == 3 and image.shape[2] in (3, 4)
+        try:
+            data = encode_png(cv2.cvtColor(image, cv2.COLOR_BGRA2RGBA if image.shape[2] == 4 else cv2.COLOR_BGR2RGB) if bgr else image)
+        except (ValueError, cv2.error):  # (a type or shape encode_png does not write: OpenCV's verdict below)
+            data = None
     if data is None:
         ok, buf = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if rgb else image, params or [])
         if not ok:

@@ -131,21 +131,24 @@ def decode_png(data: bytes | np.ndarray) -> np.ndarray | None:
     return image.reshape((height, width) if channels == 1 else (height, width, channels))
 
 
-def decode_image_bytes(data: np.ndarray) -> tuple[np.ndarray | None, bool]:
-    """The image of a file's bytes (uint8), and whether its colour channels are in
-    RGB order rather than BGR: a PNG by :func:`decode_png` or else libpng
-    (imagecodecs' ``png_decode``, RGB), anything else and a damaged PNG by OpenCV
-    (BGR); None where OpenCV cannot read it either."""
+def decode_image_bytes(data: np.ndarray) -> np.ndarray | None:
+    """The image of a file's bytes (uint8), colour channels in RGB(A) order: a PNG
+    by :func:`decode_png` or else libpng (imagecodecs' ``png_decode``), anything
+    else and a damaged PNG by OpenCV (its BGR(A) turned round); None where OpenCV
+    cannot read it either."""
     if data[:8].tobytes() == PNG_SIGNATURE:
         image = decode_png(data)
         if image is not None:
-            return image, True
+            return image
         if _codecs is not None:
             try:
-                return _codecs.png_decode(data), True
+                return _codecs.png_decode(data)
             except Exception:  # a damaged PNG: OpenCV's verdict (None) follows
                 pass
-    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED), False
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    if image is not None and image.ndim == 3 and image.shape[2] in (3, 4):
+        image = cv2.cvtColor(image, cv2.COLOR_BGRA2RGBA if image.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+    return image
 
 
 ENCODE_LEVELS = {"libdeflate": 1, "zlib-ng": 2}

@@ -119,7 +119,7 @@ def _compressed_depth(data: bytes, fmt: str) -> np.ndarray:
     quantisation floats), then a PNG."""
     if len(data) <= 12:
         raise ValueError("compressedDepth message too short")
-    png, _ = decode_image_bytes(np.frombuffer(data[12:], np.uint8))
+    png = decode_image_bytes(np.frombuffer(data[12:], np.uint8))
     if png is None:
         raise ValueError("compressedDepth payload is not a PNG")
     if "32fc1" in fmt:
@@ -141,13 +141,11 @@ def decode_image(msg, msgtype: str, *, depth: bool) -> np.ndarray:
         if "compresseddepth" in fmt:
             img = _compressed_depth(data, fmt)
         else:
-            img, is_rgb = decode_image_bytes(np.frombuffer(data, np.uint8))
+            img = decode_image_bytes(np.frombuffer(data, np.uint8))  # (colour as RGB(A))
             if img is None:
                 raise ValueError(f"compressed image ({msg.format}) cannot be decoded")
-            if img.ndim == 3 and is_rgb:
+            if img.ndim == 3 and img.shape[2] == 4:
                 img = np.ascontiguousarray(img[..., :3])
-            elif img.ndim == 3:
-                img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB if img.shape[2] == 4 else cv2.COLOR_BGR2RGB)
         enc = "rgb8" if img.ndim == 3 else ("16uc1" if img.dtype == np.uint16 else "mono8")
     else:
         img, enc = _raw_image(msg), str(msg.encoding).lower()
