@@ -1,5 +1,6 @@
 """Stage VII of Fig. 3: fusion of the anomaly maps (Eq. 7) and the final
-segmentation label generator (Algorithm 2).
+segmentation label generator (Algorithm 2); beyond the paper, each anomaly
+carried down to where it stands on the ground.
 """
 
 from __future__ import annotations
@@ -7,11 +8,12 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..labels import ANOMALY, DRIVABLE, UNKNOWN
+from ..geometry import CameraModel
+from ..labels import ANOMALY, ANOMALY_HEIGHT_MM, DRIVABLE, UNKNOWN
 from ..masks import check_mask, hysteresis
 from . import matlab_compat as mc
 
-__all__ = ["fuse_anomaly_maps", "final_label"]
+__all__ = ["fuse_anomaly_maps", "final_label", "extend_to_ground_contact"]
 
 
 def fuse_anomaly_maps(rgb_final: np.ndarray, depth_final: np.ndarray, *, alpha: float = 0.5) -> np.ndarray:
@@ -61,3 +63,86 @@ def final_label(
     label[drivable] = DRIVABLE
     label[anomaly] = ANOMALY
     return label, anomaly
+
+
+CONTACT_SIGMAS = 3.0
+"""An anomaly is carried down to the ground only from a pixel this many depth
+errors in front of the ground behind it (an object's face, not a blob of noise)."""
+
+
+def extend_to_ground_contact(
+    anomaly: np.ndarray,
+    disparity: np.ndarray,
+    ground_disparity: np.ndarray,
+    camera: CameraModel,
+    *,
+    fb: float,
+    row_focal_px: float,
+    anomaly_height_mm: float = ANOMALY_HEIGHT_MM,
+    min_sigmas: float = CONTACT_SIGMAS,
+) -> np.ndarray:
+    """The anomaly mask carried down, column by column, to where each anomaly
+    stands on the ground (default mode, beyond the paper).
+
+    An object is an anomaly as a whole, but the evidence of Eq. 7 only marks its
+    parts well above the ground: the lowest few centimetres of a box have too
+    little height to pass ``kappa``, and a band at its foot is left drivable.  Yet
+    an object standing at depth ``Z`` reaches down to the image row where the
+    ground lies at ``Z`` (its contact row, where the ground's disparity equals
+    the object's).  Below the lowest anomaly pixel of every column (disparity
+    ``d``), each pixel down to that row joins the anomaly while it shows the
+    object's face rather than the ground behind it: its disparity is nearer
+    ``d`` than the ground's, or it has none.  Only from a lowest pixel at least
+    ``min_sigmas`` depth errors of ``camera`` (its :class:`~drivable.geometry.DepthNoise`)
+    in front of the ground behind it, and no further than the image height of
+    ``anomaly_height_mm`` at ``Z`` (the part below the evidence is lower than
+    that).  A flat anomaly (a colour find) has its contact row where it lies
+    and gains nothing.
+
+    ``fb`` is the disparity map's ``f b`` (``disparity = fb / Z``),
+    ``row_focal_px`` the focal length in rows of the map.
+
+    Examples
+    --------
+    A box's face at disparity 50 whose evidence stops at row 3, over a ground
+    whose disparity grows by one a row and reaches 50 at row 6:
+
+    >>> from drivable.geometry import D415
+    >>> g = np.tile(np.arange(44.0, 52.0)[:, None], (1, 1)); d = g.copy(); d[:6] = 50.0
+    >>> a = np.zeros((8, 1), bool); a[:4] = True
+    >>> extend_to_ground_contact(a, d, g, D415, fb=75340.0, row_focal_px=951.0)[:, 0].astype(int).tolist()
+    [1, 1, 1, 1, 1, 1, 0, 0]
+    """
+    anomaly = check_mask(anomaly, "anomaly")
+    h = anomaly.shape[0]
+    rows, cols, d, alive, reach = _contact_starts(anomaly, disparity, ground_disparity, camera, fb, row_focal_px * anomaly_height_mm,
+                                                  min_sigmas)
+    out = anomaly.copy()
+    for k in range(1, int(min(reach.max(initial=0.0), h)) + 1):
+        alive &= (rows + k < h) & (k <= reach)
+        if not alive.any():
+            break
+        r = np.minimum(rows + k, h - 1)
+        g, px = ground_disparity[r, cols], disparity[r, cols]
+        with np.errstate(invalid="ignore"):
+            alive &= (g < d) & (np.isnan(px) | (px >= (d + g) / 2))  # (above the contact row, showing the face)
+        out[r[alive], cols[alive]] = True
+    return out
+
+
+def _contact_starts(anomaly: np.ndarray, disparity: np.ndarray, ground_disparity: np.ndarray, camera: CameraModel, fb: float,
+                    reach_mm_px: float, min_sigmas: float) -> tuple[np.ndarray, ...]:
+    """:func:`extend_to_ground_contact`'s starting pixels (the lowest of every
+    column's run of anomaly): rows, columns, disparity, whether each stands
+    ``min_sigmas`` depth errors in front of the ground behind it, and how many
+    rows down it may reach (``reach_mm_px`` = row focal length x height, over Z)."""
+    below = np.zeros_like(anomaly)
+    below[:-1] = anomaly[1:]
+    rows, cols = np.nonzero(anomaly & ~below)
+    d, ground = disparity[rows, cols].astype(np.float64), ground_disparity[rows, cols].astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = fb / d
+        sigma = np.asarray(camera.noise.sigma_mm(z, camera)) * fb / z**2  # (the depth error, in disparity)
+        alive = (d > 0) & np.isfinite(z) & (d - ground >= min_sigmas * sigma)
+        reach = np.where(alive, reach_mm_px / z, 0.0) + 1.0
+    return rows, cols, d, alive, reach

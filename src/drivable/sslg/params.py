@@ -133,6 +133,10 @@ class SSLGParams:
     """Default mode: raised structures longer than 2 m on the ground (walls,
     hedges, kerbs, railings) bound the drivable area and are unknown, with every
     anomaly that touches them (:mod:`~drivable.sslg.boundaries`)."""
+    anomaly_to_contact: bool = False
+    """Default mode: an anomaly reaches down to where it meets the ground
+    (:func:`~drivable.sslg.fusion.extend_to_ground_contact`): the part of an
+    object lower than the anomaly evidence threshold is the object too."""
     ground_profile: bool = False
     """Default mode: follow a ground that bends along the view (a ramp, a slope
     break) with a slope-limited height profile over depth
@@ -199,6 +203,7 @@ DEFAULT = replace(
     boundaries=True,
     plane_refine_mm=50.0,
     ground_profile=True,
+    anomaly_to_contact=True,
 )
 
 MODES: dict[str, SSLGParams] = {"default": DEFAULT, "reference": REFERENCE, "paper": PAPER}

@@ -15,13 +15,13 @@ import cv2
 import numpy as np
 
 from ..geometry import D415, GMRPD_GEOMETRY, RANGE_ERROR_FACTOR, CameraModel, FrameGeometry, disparity_camera
-from ..labels import CLASS_NAMES, DRIVABLE, UNKNOWN
+from ..labels import ANOMALY, CLASS_NAMES, DRIVABLE, UNKNOWN
 from .anomalies import describe_anomalies
 from .boundaries import drop_boundary_anomalies, raised_structures
 from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, plane_anomaly_region
 from .depth_smoothing import DepthSmoother
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line, drivable_from_plane
-from .fusion import final_label, fuse_anomaly_maps
+from .fusion import extend_to_ground_contact, final_label, fuse_anomaly_maps
 from ..kernels import ground_and_height
 from .ground import (
     FIT_STRIDE, PROFILE_MIN_PIXELS, GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
@@ -65,6 +65,8 @@ class SSLGResult:
     rgb_anomaly: np.ndarray | None = None
     fused: np.ndarray | None = None
     height_mm: np.ndarray | None = None
+    ground_disparity: np.ndarray | None = None
+    """Default mode: the ground's disparity under every pixel (the plane's, bent by the ground profile)."""
     boundary: np.ndarray | None = None
     """Default mode: the raised structures that bound the drivable area."""
     camera_pose: dict[str, float] = field(default_factory=dict)
@@ -224,7 +226,7 @@ def _drivable_by_plane(
     d_min = max(d_min, _height_noise_disparity(params, camera_real, camera, cam_h))
     lift = _ground_profile_lift(frame.disparity, plane, camera.fb, d_min, cam_h) if params.ground_profile else None
     ground_disp, height = ground_and_height(frame.disparity, (plane.a, plane.b, plane.c), cam_h, lift, PROFILE_LUT_STEP)
-    result.height_mm = height
+    result.height_mm, result.ground_disparity = height, ground_disp
     metric = {"min_ground_disparity": d_min, "anomaly_height_mm": params.anomaly_height_mm}
     result.drivable = drivable_from_plane(height, ground_disp, median_size=params.drivable_median, **metric)
     region = plane_anomaly_region(result.drivable, frame.disparity, ground_disp, height, min_contact=params.hole_contact, **metric)
@@ -308,6 +310,15 @@ def _fusion(result: SSLGResult, params: SSLGParams) -> np.ndarray:
         result.label[dropped] = np.where(result.drivable_label[dropped], DRIVABLE, UNKNOWN)
         anomaly = kept
     return anomaly
+
+
+def _to_ground_contact(result: SSLGResult, anomaly: np.ndarray, params: SSLGParams, camera: CameraModel, view: CameraModel,
+                       geometry: FrameGeometry) -> np.ndarray:
+    """Every anomaly carried down to where it stands on the ground; returns the anomaly mask."""
+    extended = extend_to_ground_contact(anomaly, result.frame.disparity, result.ground_disparity, camera, fb=view.fb,
+                                        row_focal_px=view.fy_px / geometry.scale[0], anomaly_height_mm=params.anomaly_height_mm)
+    result.label[extended] = ANOMALY
+    return extended
 
 
 def generate_label(
@@ -409,6 +420,8 @@ def generate_label_prepared(
     _rgb_anomaly(result, params)
     timer.lap("rgb")
     anomaly = _fusion(result, params)
+    if params.anomaly_to_contact and result.ground_disparity is not None:
+        anomaly = _to_ground_contact(result, anomaly, params, camera, view, geometry)
     timer.lap("fusion")
     result.anomalies = describe_anomalies(
         anomaly,
