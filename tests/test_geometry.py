@@ -102,6 +102,52 @@ def test_boxes_get_their_height_class(pose):
         assert (result.label[obj == k] == 2).mean() > 0.9
 
 
+@pytest.mark.parametrize("pose", [CameraPose(0.35, 6.0), CameraPose(0.6, 10.0, 2.0)], ids=str)
+def test_an_anomaly_reaches_down_to_where_it_stands(pose):
+    """A 20 cm box in the ground's own colour: its lowest 5 cm (the pixels a 5 cm box
+    at the same place covers) are too low for the depth evidence, yet part of the
+    object; default mode carries the anomaly down to the box's contact with the
+    ground, and the ground in front of the box stays drivable."""
+    from drivable.geometry import camera_rotation, pixel_rays
+
+    grey = (128, 128, 128)
+    scene = render_boxes(pose, (Box(0.0, 2.5, 0.5, 0.4, 0.20, colour=grey),), ground_colour=grey)
+    rays = pixel_rays(D415, camera_rotation(pose), dtype=np.float64)  # (world directions; t = camera-frame Z)
+    height = pose.height_m - scene["depth_mm"] / 1000.0 * rays[..., 1]  # (of every pixel's point above the ground)
+    on_box = scene["object_id"] == 1
+    foot, box = (GMRPD_GEOMETRY.nearest_to_proc(m.astype(np.uint8)) > 0 for m in (on_box & (height < 0.045), on_box))
+    labels = {on: generate_label(scene["rgb"], scene["depth_mm"], params_for_mode("default", anomaly_to_contact=on)).label
+              for on in (False, True)}
+    assert foot.sum() > 300 and (box & ~foot).sum() > 1000
+    assert (labels[False][box & ~foot] == 2).mean() > 0.9  # (the upper part: found either way)
+    assert (labels[False][foot] == 2).mean() < 0.6  # (the foot: too low for the evidence alone)
+    assert (labels[True][foot] == 2).mean() > 0.8  # (its last rows follow the fitted plane, a few mm off the ground there)
+    rows = np.flatnonzero(box.any(axis=1))
+    front = np.zeros_like(box)
+    front[rows[-1] + 3 : rows[-1] + 20] = box[rows[-1] - 5 : rows[-1]].any(axis=0)  # (the ground just in front of it)
+    assert (labels[True][front] == 1).mean() > 0.95
+
+
+def test_extension_to_the_ground_needs_a_face_in_front_of_the_ground():
+    """No extension from an anomaly within the depth noise of the ground behind
+    it (a blob of noise, a flat colour find), nor below an overhang that shows
+    the ground beyond it."""
+    from drivable.sslg.fusion import extend_to_ground_contact
+
+    ground = np.tile(np.linspace(40.0, 52.0, 25)[:, None], (1, 3))  # (0.5 disparity a row)
+    disparity = ground.copy()
+    disparity[:13, 0] = ground[12, 0] + 0.2  # column 0: 0.2 px in front of the ground (the D415's sigma: 0.25 px)
+    disparity[:13, 1] = ground[12, 1] + 4.0  # column 1: a face 4 px in front, standing at row 20
+    disparity[13:20, 1] = disparity[0, 1]
+    disparity[:13, 2] = ground[12, 2] + 4.0  # column 2: the same, but an overhang: the ground shows below it
+    anomaly = np.zeros(ground.shape, bool)
+    anomaly[:13] = True
+    out = extend_to_ground_contact(anomaly, disparity, ground, D415, fb=D415.fb, row_focal_px=951.0)
+    assert out[:, 0].tolist() == anomaly[:, 0].tolist()
+    assert np.flatnonzero(out[:, 1]).max() == 19  # (the ground reaches the face's disparity at row 20)
+    assert out[:, 2].tolist() == anomaly[:, 2].tolist()
+
+
 def test_a_low_bump_is_not_an_anomaly():
     """A 3 cm bump is below the 5 cm anomaly height: drivable, not an anomaly."""
     pose = CameraPose(0.6, 8.0)
