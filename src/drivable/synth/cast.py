@@ -165,7 +165,8 @@ def _cast_side(side: Side, sign: float, h: float, d: np.ndarray, gx: np.ndarray,
         buf.surface[beyond] = GRASS
         return
     if side.kind == "kerb":  # the road beyond a kerb lies lower
-        buf.t[beyond] = np.float32(h + side.drop) / dy[beyond]
+        with np.errstate(divide="ignore"):  # (a ray level with the horizon never meets it: inf)
+            buf.t[beyond] = np.float32(h + side.drop) / dy[beyond]
         buf.surface[beyond] = ROAD
         return
     tw, up = _side_plane(sign * side.distance, h, d)
