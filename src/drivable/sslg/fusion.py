@@ -10,7 +10,7 @@ import numpy as np
 
 from ..geometry import CameraModel
 from ..labels import ANOMALY, ANOMALY_HEIGHT_MM, DRIVABLE, UNKNOWN
-from ..masks import check_mask, hysteresis
+from ..masks import bounding_slices, check_mask, hysteresis
 from . import matlab_compat as mc
 
 __all__ = ["fuse_anomaly_maps", "final_label", "extend_to_ground_contact"]
@@ -117,6 +117,8 @@ def extend_to_ground_contact(
     h = anomaly.shape[0]
     rows, cols, d, alive, reach = _contact_starts(anomaly, disparity, ground_disparity, camera, fb, row_focal_px * anomaly_height_mm,
                                                   min_sigmas)
+    rows, cols, d, reach = rows[alive], cols[alive], d[alive], reach[alive]  # (only those that may go down)
+    alive = alive[alive]
     out = anomaly.copy()
     for k in range(1, int(min(reach.max(initial=0.0), h)) + 1):
         alive &= (rows + k < h) & (k <= reach)
@@ -136,9 +138,13 @@ def _contact_starts(anomaly: np.ndarray, disparity: np.ndarray, ground_disparity
     column's run of anomaly): rows, columns, disparity, whether each stands
     ``min_sigmas`` depth errors in front of the ground behind it, and how many
     rows down it may reach (``reach_mm_px`` = row focal length x height, over Z)."""
-    below = np.zeros_like(anomaly)
-    below[:-1] = anomaly[1:]
-    rows, cols = np.nonzero(anomaly & ~below)
+    roi = bounding_slices(anomaly, margin=0)  # (anomalies are small: their box only)
+    box = anomaly[roi] if roi is not None else anomaly[:0, :0]
+    below = np.zeros_like(box)
+    below[:-1] = box[1:]
+    rows, cols = np.divmod(np.flatnonzero(box & ~below), max(box.shape[1], 1))
+    if roi is not None:
+        rows, cols = rows + roi[0].start, cols + roi[1].start
     d, ground = disparity[rows, cols].astype(np.float64), ground_disparity[rows, cols].astype(np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         z = fb / d
