@@ -433,3 +433,16 @@ def test_png_rows_are_unfiltered_alike_in_numba_and_numpy(bpp):
         np.testing.assert_array_equal(a, b)
     raw[7, 0] = 5
     assert kernels.png_unfilter(raw, bpp)[1] == 7
+
+
+def test_the_walk_down_to_the_ground_is_the_same_in_numba_and_numpy():
+    rng = np.random.default_rng(3)
+    ground = np.tile(np.linspace(20.0, 60.0, 80, dtype=np.float32)[:, None], (1, 50))
+    disparity = ground + rng.normal(0, 1.5, ground.shape).astype(np.float32)
+    disparity[rng.random(ground.shape) < 0.1] = np.nan
+    rows, cols = rng.integers(0, 80, 300), rng.integers(0, 50, 300)
+    d = ground[rows, cols].astype(np.float64) + rng.uniform(0, 6, 300)
+    reach = rng.uniform(0, 30, 300)
+    a, b = both(kernels._contact_walk_loop, kernels._contact_walk_numpy, rows, cols, d, reach, disparity, ground,
+                np.zeros(ground.shape, bool))
+    assert a.any() and np.array_equal(a, b)

@@ -30,7 +30,7 @@ __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "l
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
     "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts", "without_last_runs",
-    "png_unfilter", "png_unfilter_compiled"]
+    "png_unfilter", "png_unfilter_compiled", "contact_walk"]
 
 
 @functools.cache
@@ -138,8 +138,10 @@ def warm_up() -> None:
         table.flags.writeable = False  # (as prepare's tables are: numba types read-only arrays apart)
     points = np.arange(12, dtype=np.float64)
     ground_and_height(image, (0.0, 0.1, 1.0), 500.0, np.zeros(3, np.float32), 0.02)
+    indices = np.zeros(2, np.int32)
+    indices.flags.writeable = False  # (as prepare's nearest-pixel indices are)
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
-        lookup_depth(depth, *tables, np.zeros(2, np.int32), np.zeros(2, np.int32))
+        lookup_depth(depth, *tables, indices, indices)
     row_histograms(np.zeros((4, 4), np.int32), 3, 2)
     robust_plane_fit(points, points % 3, points)
     profile_walk(image, image, reach=120.0, max_depth=6000.0, bin_mm=200.0, offset=121, units=64, band=100.0, step=26.0, min_pixels=1)
@@ -167,6 +169,7 @@ def warm_up() -> None:
     float_table.flags.writeable = False
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
         lookup_u16(float_table, depth)
+    contact_walk(np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1), np.ones(1), image, image, np.zeros((4, 4), bool))
     for bpp in (1, 2, 3, 4):  # (a label, depth, colour, colour with alpha)
         png_unfilter(np.zeros((2, 1 + 2 * bpp), np.uint8), bpp)
 
@@ -1185,6 +1188,60 @@ def within_row_bands(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.n
     if values.ndim != 2 or lo.shape != (values.shape[0],) or hi.shape != lo.shape:
         raise ValueError("within_row_bands: a 2-D map and one lower and one upper bound per row")
     return _run(_within_row_bands_loop, _within_row_bands_numpy, values, lo, hi)
+
+
+# --- anomalies carried down to the ground -------------------------------------------------------
+
+
+def _contact_walk_loop(rows, cols, d, reach, disparity, ground, out):
+    h = disparity.shape[0]
+    for i in range(rows.size):
+        r, c, di = rows[i], cols[i], d[i]
+        k = 1
+        while k <= reach[i] and r + k < h:
+            g = np.float64(ground[r + k, c])
+            px = np.float64(disparity[r + k, c])
+            if not (g < di and (np.isnan(px) or px >= (di + g) / 2)):
+                break
+            out[r + k, c] = True
+            k += 1
+    return out
+
+
+def _contact_walk_numpy(rows, cols, d, reach, disparity, ground, out):
+    h = disparity.shape[0]
+    alive = np.ones(rows.size, bool)
+    for k in range(1, int(min(reach.max(initial=0.0), h)) + 1):
+        alive &= (rows + k < h) & (k <= reach)
+        if not alive.any():
+            break
+        r = np.minimum(rows + k, h - 1)
+        g, px = ground[r, cols].astype(np.float64), disparity[r, cols].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            alive &= (g < d) & (np.isnan(px) | (px >= (d + g) / 2))
+        out[r[alive], cols[alive]] = True
+    return out
+
+
+def contact_walk(rows: np.ndarray, cols: np.ndarray, d: np.ndarray, reach: np.ndarray, disparity: np.ndarray,
+                 ground: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """From each start ``(rows[i], cols[i])`` (disparity ``d[i]``), down its column:
+    ``out`` set True on each pixel while it lies above the contact row (the
+    ground's disparity there below ``d[i]``) and shows a face at ``d[i]`` (its
+    disparity nearer ``d[i]`` than the ground's, or NaN), at most ``reach[i]``
+    rows; ``out`` is returned (:func:`~drivable.sslg.fusion.extend_to_ground_contact`).
+
+    >>> g = np.arange(44.0, 52.0, dtype=np.float32)[:, None]; disp = np.full((8, 1), 50.0, np.float32)
+    >>> contact_walk(np.array([3]), np.array([0]), np.array([50.0]), np.array([9.0]), disp, g, np.zeros((8, 1), bool))[:, 0].astype(int).tolist()
+    [0, 0, 0, 0, 1, 1, 0, 0]
+    """
+    rows, cols = (np.ascontiguousarray(x, dtype=np.int64) for x in (rows, cols))
+    d, reach = (np.ascontiguousarray(x, dtype=np.float64) for x in (d, reach))
+    disparity, ground = (np.ascontiguousarray(x, dtype=np.float32) for x in (disparity, ground))
+    if not (rows.shape == cols.shape == d.shape == reach.shape) or disparity.shape != ground.shape or out.shape != disparity.shape \
+            or out.dtype != bool or disparity.ndim != 2:
+        raise ValueError("contact_walk: one row, column, disparity and reach per start; two maps and a boolean mask of one 2-D shape")
+    return _run(_contact_walk_loop, _contact_walk_numpy, rows, cols, d, reach, disparity, ground, out)
 
 
 # --- a sparse matrix times the rows of an image (the resize's passes) --------------------------------

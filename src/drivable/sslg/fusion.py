@@ -10,6 +10,7 @@ import numpy as np
 
 from ..geometry import CameraModel
 from ..labels import ANOMALY, ANOMALY_HEIGHT_MM, DRIVABLE, UNKNOWN
+from ..kernels import contact_walk
 from ..masks import bounding_slices, check_mask, hysteresis
 from . import matlab_compat as mc
 
@@ -114,22 +115,10 @@ def extend_to_ground_contact(
     [1, 1, 1, 1, 1, 1, 0, 0]
     """
     anomaly = check_mask(anomaly, "anomaly")
-    h = anomaly.shape[0]
     rows, cols, d, alive, reach = _contact_starts(anomaly, disparity, ground_disparity, camera, fb, row_focal_px * anomaly_height_mm,
                                                   min_sigmas)
-    rows, cols, d, reach = rows[alive], cols[alive], d[alive], reach[alive]  # (only those that may go down)
-    alive = alive[alive]
     out = anomaly.copy()
-    for k in range(1, int(min(reach.max(initial=0.0), h)) + 1):
-        alive &= (rows + k < h) & (k <= reach)
-        if not alive.any():
-            break
-        r = np.minimum(rows + k, h - 1)
-        g, px = ground_disparity[r, cols], disparity[r, cols]
-        with np.errstate(invalid="ignore"):
-            alive &= (g < d) & (np.isnan(px) | (px >= (d + g) / 2))  # (above the contact row, showing the face)
-        out[r[alive], cols[alive]] = True
-    return out
+    return contact_walk(rows[alive], cols[alive], d[alive], reach[alive], disparity, ground_disparity, out)
 
 
 def _contact_starts(anomaly: np.ndarray, disparity: np.ndarray, ground_disparity: np.ndarray, camera: CameraModel, fb: float,

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..geometry import D415, GMRPD_GEOMETRY, RANGE_ERROR_FACTOR, CameraModel, FrameGeometry, disparity_camera
 from ..labels import ANOMALY, CLASS_NAMES, DRIVABLE, UNKNOWN
+from ..masks import bounding_slices
 from .anomalies import describe_anomalies
 from .boundaries import drop_boundary_anomalies, raised_structures
 from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, plane_anomaly_region
@@ -317,7 +318,9 @@ def _to_ground_contact(result: SSLGResult, anomaly: np.ndarray, params: SSLGPara
     """Every anomaly carried down to where it stands on the ground; returns the anomaly mask."""
     extended = extend_to_ground_contact(anomaly, result.frame.disparity, result.ground_disparity, camera, fb=view.fb,
                                         row_focal_px=view.fy_px / geometry.scale[0], anomaly_height_mm=params.anomaly_height_mm)
-    result.label[extended] = ANOMALY
+    roi = bounding_slices(extended, margin=0)  # (the anomalies' box: a fraction of the frame)
+    if roi is not None:
+        result.label[roi][extended[roi]] = ANOMALY
     return extended
 
 
