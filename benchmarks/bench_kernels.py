@@ -30,6 +30,7 @@ from drivable import kernels  # noqa: E402
 from drivable.sslg.ground import PROFILE_BAND_MM, PROFILE_BIN_MM, PROFILE_MAX_SLOPE_DEG, height_above_ground  # noqa: E402
 from drivable.sslg.lines import _edges_for_hough  # noqa: E402
 from drivable.sslg.matlab_compat import _BWAREA_LUT, _interleaved_matrix, _resize_axis0, _resize_matrix  # noqa: E402
+from drivable.sslg.fusion import _contact_starts  # noqa: E402
 from drivable.sslg.prepare import _lookup_tables, _matlab_disparity_table, _nearest_indices  # noqa: E402
 from drivable.sslg.rgb_anomaly import lab_image  # noqa: E402
 
@@ -85,7 +86,17 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
                              *(np.linspace(5, 60, d.shape[0]) + k for k in (-3.0, 3.0))),
         "sparse_rows": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *row_pass(GMRPD_GEOMETRY.crop(rgb))),
         "sparse_rows, columns": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *column_pass(GMRPD_GEOMETRY.crop(rgb))),
+        "contact_walk": (kernels._contact_walk_loop, kernels._contact_walk_numpy, *contact_starts(res)),
     }
+
+
+def contact_starts(res) -> tuple:
+    """Default mode's walk down to the ground: the starts below the frame's anomalies, the maps and a mask."""
+    view = disparity_camera(D415, GMRPD_GEOMETRY)
+    anomaly = res.label == 2
+    rows, cols, d, alive, reach = _contact_starts(anomaly, res.frame.disparity, res.ground_disparity, D415, view.fb,
+                                                  view.fy_px / GMRPD_GEOMETRY.scale[0] * 50.0, 3.0)
+    return rows[alive], cols[alive], d[alive], reach[alive], res.frame.disparity, res.ground_disparity, anomaly.copy()
 
 
 def profile_inputs(res, d: np.ndarray) -> tuple:
