@@ -94,6 +94,17 @@ class DepthNoise:
             return np.zeros_like(z)
         return self.offset_mm + self.relative * z
 
+    def disparity_sigma(self, disparity: float | np.ndarray, camera: "CameraModel", fb: float) -> np.ndarray:
+        """The error (one standard deviation) of a disparity ``fb / Z`` in its own
+        units: ``fb sigma_Z / Z^2`` (``d(fb / Z) = fb dZ / Z^2``); NaN where there is none.
+
+        >>> float(DepthNoise("stereo", 0.25).disparity_sigma(50.0, D415, D415.fb))
+        0.25
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = fb / np.asarray(disparity, np.float64)
+            return fb * self.sigma_mm(z, camera) / (z * z)
+
     def max_range_mm(self, error_mm: float, camera: "CameraModel") -> float:
         """The depth at which the error reaches ``error_mm`` (inf if it never does)."""
         if self.kind == "none" or (self.kind == "stereo" and self.disparity_px == 0):

@@ -63,10 +63,7 @@ class DepthSmoother:
         fb = disparity_camera(self.camera, self.geometry).fb
         if self.camera.noise.kind in ("stereo", "quadratic", "none"):
             return np.float32(self.delta_sigmas * fb * float(self.camera.noise.sigma_mm(1000.0, self.camera)) / 1e6)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z = fb / disparity.astype(np.float64)
-            sigma = fb * self.camera.noise.sigma_mm(z, self.camera) / (z * z)  # (d(fb / Z) = fb dZ / Z^2)
-        return (self.delta_sigmas * sigma).astype(np.float32)
+        return (self.delta_sigmas * self.camera.noise.disparity_sigma(disparity, self.camera, fb)).astype(np.float32)
 
     def __call__(self, frame: PreparedFrame) -> PreparedFrame:
         """The stream's next frame with its disparity smoothed.

@@ -135,9 +135,9 @@ def _contact_starts(anomaly: np.ndarray, disparity: np.ndarray, ground_disparity
     if roi is not None:
         rows, cols = rows + roi[0].start, cols + roi[1].start
     d, ground = disparity[rows, cols].astype(np.float64), ground_disparity[rows, cols].astype(np.float64)
+    sigma = camera.noise.disparity_sigma(d, camera, fb)
     with np.errstate(divide="ignore", invalid="ignore"):
         z = fb / d
-        sigma = np.asarray(camera.noise.sigma_mm(z, camera)) * fb / z**2  # (the depth error, in disparity)
         alive = (d > 0) & np.isfinite(z) & (d - ground >= min_sigmas * sigma)
         reach = np.where(alive, reach_mm_px / z, 0.0) + 1.0
     return rows, cols, d, alive, reach

@@ -11,7 +11,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from ..geometry import D415, GMRPD_GEOMETRY, RANGE_ERROR_FACTOR, CameraModel, FrameGeometry, disparity_camera
