@@ -131,3 +131,54 @@ def test_a_rail_one_pixel_thin_stays_one_structure_on_the_grid():
     d = np.full((3, 3), np.nan, np.float32)
     d[0, 1], d[2, 2] = 4.0, 7.0
     assert np.array_equal(_pooled(d), np.array([[4.0, np.nan], [np.nan, 7.0]], np.float32), equal_nan=True)
+
+
+@pytest.mark.parametrize("z_m", [0.95, 1.02])
+def test_an_object_just_beyond_the_trusted_ground_of_a_high_camera_stands(z_m):
+    """A D435 1.2 m up measures the ground's height to a third of 5 cm only out to
+    1.24 m of depth, its depth much farther.  A 30 cm box whose foot stands just
+    beyond that (no drivable ground anywhere below it) has its upper part in range
+    by its own depth: it stands on the ground beyond the trusted range, and that
+    part is an anomaly; the ground beyond stays unknown."""
+    from drivable.cameras import CAMERAS
+    from drivable.geometry import CameraPose, default_geometry
+    from drivable.synth.boxes import Box, render_boxes
+
+    cam = CAMERAS["d435"]
+    g = default_geometry(cam)
+    s = render_boxes(CameraPose(1.2, 30.0), (Box(0.0, z_m, 0.3, 0.3, 0.3),), camera=cam)
+    r = generate_label(s["rgb"], s["depth_mm"], params_for_mode("default"), cam, g)
+    box = g.nearest_to_proc((s["object_id"] == 1).astype(np.uint8)) > 0
+    depth = g.nearest_to_proc(s["depth_mm"])
+    reach = cam.noise.height_range_mm(50.0 / 3.0, 1200.0, cam)
+    in_range = box & (depth <= reach)
+    rows = np.flatnonzero(box.any(axis=1))
+    below = np.zeros_like(box)
+    below[rows[-1] + 1 : rows[-1] + 9] = box[rows[-1] - 3 : rows[-1] + 1].any(axis=0)
+    assert round(reach) == 1236 and in_range.sum() > 1000
+    assert not (r.label[below] == 1).any()  # (nothing drivable for it to stand on)
+    assert (r.label[in_range] == 2).mean() > 0.95
+    assert not (r.label[~box & (depth > reach)] == 1).any()
+
+
+def test_only_a_solid_object_stands_on_the_ground_beyond_the_trusted_range():
+    """Of two raised components resting on ground beyond the trusted range, the
+    solid one (a box) stands and the one that fills a small share of its box (a
+    railing's piece: a post and its rail) does not; on the drivable area both do."""
+    from drivable.sslg.boundaries import _split_by_footprint
+    from drivable.masks import components_with_stats
+
+    raised = np.zeros((40, 60), bool)
+    raised[10:20, 5:15] = True  # a box
+    raised[5:20, 30:32] = True  # a post...
+    raised[18:20, 30:50] = True  # ...and its rail (a fifth of their box)
+    ground = np.zeros_like(raised)
+    ground[20:30] = True  # the ground below both
+    n, comp, stats = components_with_stats(raised)
+    short = lambda which: np.zeros(n)  # noqa: E731 (every footprint short)
+    no_ground = np.zeros_like(raised)
+    _, beyond = _split_by_footprint(comp, n, stats, np.ones(raised.shape, np.float32), no_ground, short, 2000.0, ground)
+    _, on_drivable = _split_by_footprint(comp, n, stats, np.ones(raised.shape, np.float32), ground, short, 2000.0)
+    box, railing = comp[15, 10], comp[15, 31]
+    assert beyond[box] and not beyond[railing]
+    assert on_drivable[box] and on_drivable[railing]

@@ -16,7 +16,12 @@ it when a tenth of the pixels around it are drivable, or when half of its bottom
 edge rests on drivable ground (a pole taller than the camera touches the ground
 only with its foot; not where the image's side cuts it, which may be a hedge's
 end), or on an object that stands (a part split off by a band of
-missing depth, a box on a box).  The structures are grouped on blocks of 2x2
+missing depth, a box on a box).  A camera mounted high measures the ground's
+height well only near it (:meth:`~drivable.geometry.DepthNoise.height_range_mm`),
+while its depth reaches farther: an object standing just beyond the trusted
+ground (a box whose upper part is in range by its own depth) rests on ground
+that is not drivable but is ground all the same, and is believed where it is
+solid (``MIN_SOLIDITY``).  The structures are grouped on blocks of 2x2
 pixels (``GRID``): a boundary is metres long, an object decimetres, and the masks
 are returned at full size.
 """
@@ -69,6 +74,11 @@ BASE_REACH_PX = 8
 band of missing depth at its foot or across it (a dropout that splits a pole in
 two) is a few rows high; 8 rows are 2.5 cm at 3 m for GMRPD's D415 at 640x480."""
 _REACH = BASE_REACH_PX // GRID  # (the same on the grid)
+MIN_SOLIDITY = 0.3
+"""An object resting only on the ground beyond the trusted range fills at least this
+share of its box (a box, a bag, a cone: half or more; the pieces of a railing or a
+fence, seen through and split by depth steps, a small share: what stands beyond the
+drivable area is believed only where it is solid)."""
 
 
 def _ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarray, plane: GroundPlane,
@@ -135,10 +145,14 @@ def raised_structures(
     min_disparity: float = 0.0,
     anomaly_height_mm: float = ANOMALY_HEIGHT_MM,
     max_footprint_mm: float = MAX_OBJECT_FOOTPRINT_MM,
+    support_min_disparity: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The raised structures (``anomaly_height_mm`` or more above the ground) split
     by their footprint on the ground; only the parts of objects in range by
     their own depth (disparity at least ``min_disparity``) are returned as objects.
+
+    With ``support_min_disparity`` below it, the ground out to that disparity carries
+    objects too: a solid one resting on it stands (:func:`_ground_beyond`).
 
     Returns
     -------
@@ -176,14 +190,34 @@ def raised_structures(
     n, comp, stats = components_with_stats(raised)
     if n <= 1:
         return none
+    beyond = _ground_beyond(height_mm, disparity, drivable, support_min_disparity, min_disparity, anomaly_height_mm)
     long, standing = _split_by_footprint(comp, n, stats, disparity_g, drivable_g, lambda which: _footprints(
-        comp, n, stats, disparity_g, plane, camera, geometry, which), max_footprint_mm)
+        comp, n, stats, disparity_g, plane, camera, geometry, which), max_footprint_mm, beyond)
+    return _structure_masks(comp, stats, long, standing, raised_full, disparity, min_disparity)
+
+
+def _ground_beyond(height_mm: np.ndarray, disparity: np.ndarray, drivable: np.ndarray, lo: float | None, hi: float,
+                   anomaly_height_mm: float) -> np.ndarray | None:
+    """The ``GRID`` map of the ground beyond the trusted range (disparity from ``lo``,
+    the camera's depth range, to ``hi``, where heights are trusted), within
+    ``anomaly_height_mm`` of the ground; None where there is no such band.  A camera
+    mounted high measures heights well only near it, while its depth reaches farther."""
+    if lo is None or not lo < hi:
+        return None
+    with np.errstate(invalid="ignore"):
+        return _pooled((disparity < hi) & (disparity >= lo) & (np.abs(height_mm) < anomaly_height_mm) & ~drivable)
+
+
+def _structure_masks(comp: np.ndarray, stats: np.ndarray, long: np.ndarray, standing: np.ndarray, raised_full: np.ndarray,
+                     disparity: np.ndarray, min_disparity: float) -> tuple[np.ndarray, np.ndarray]:
+    """The boundaries and the objects (with their outline, in range by their own
+    depth) back at full size, on the raised pixels."""
     with np.errstate(invalid="ignore"):
         near = disparity >= min_disparity
     boundary = _component_masks(comp, stats, long)
     objects = cv2.dilate(_component_masks(comp, stats, standing).view(np.uint8), np.ones((3, 3), np.uint8)).view(bool) & ~boundary
-    both = _full_size(boundary.view(np.uint8) | (objects.view(np.uint8) << 1), shape)  # (one resize for the two masks)
-    return (both & 1).view(bool) & raised_full, (both >> 1).view(bool) & raised_full & near  # (objects: with their outline)
+    both = _full_size(boundary.view(np.uint8) | (objects.view(np.uint8) << 1), raised_full.shape)  # (one resize for the two masks)
+    return (both & 1).view(bool) & raised_full, (both >> 1).view(bool) & raised_full & near
 
 
 def _pooled(image: np.ndarray) -> np.ndarray:
@@ -216,18 +250,25 @@ def _full_size(grid: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return up.view(bool) if grid.dtype == bool else up
 
 
-def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_footprint_mm: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per component: long (a boundary) and standing (an object on the drivable area)."""
+def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_footprint_mm: float,
+                        beyond: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per component: long (a boundary) and standing (an object on the drivable area,
+    or, solid, on the ground ``beyond`` it)."""
     sized = stats[:, cv2.CC_STAT_AREA] * GRID**2 >= MIN_STRUCTURE_PIXELS
     sized[0] = False
     contact, around = touching_counts(comp, n, drivable, np.ones(comp.shape, bool))
     big = sized & (contact > 0)  # (what does not touch the drivable area neither bounds it nor stands on it...)
+    if beyond is not None:
+        big |= sized & (touching_counts(comp, n, beyond, beyond)[0] > 0)
     footprint = footprints(big)
     at_border = _leaving_view(comp, n, stats, disparity, big & (footprint > BORDER_FOOTPRINT_MM) & (footprint <= max_footprint_mm))
     long = big & ((footprint > max_footprint_mm) | (at_border & (footprint > BORDER_FOOTPRINT_MM)))
     standing = big & ~long & (contact >= MIN_GROUND_CONTACT * np.maximum(around, 1))
     at_side = (stats[:, 0] == 0) | (stats[:, 0] + stats[:, 2] == comp.shape[1])  # (its foot proves nothing: a hedge's end)
     standing |= _resting_on(comp, n, big & ~long & ~standing & ~at_side, drivable, np.zeros(n, bool))
+    if beyond is not None:
+        solid = stats[:, cv2.CC_STAT_AREA] >= MIN_SOLIDITY * stats[:, cv2.CC_STAT_WIDTH] * stats[:, cv2.CC_STAT_HEIGHT]
+        standing |= _resting_on(comp, n, big & ~long & ~standing & ~at_side & solid, drivable | beyond, np.zeros(n, bool))
     on_top = _just_above(stats, sized & ~big, standing)  # (...unless it rests on what stands: stacked, or split by a dropout)
     if on_top.any():
         on_top = _resting_on(comp, n, on_top, drivable, standing)

@@ -223,7 +223,7 @@ def _drivable_by_plane(
     if not np.isfinite(cam_h) or cam_h <= 0:
         result.fail("the fitted ground plane is degenerate; labelled all unknown")
         return
-    d_min = max(d_min, _height_noise_disparity(params, camera_real, camera, cam_h))
+    d_depth, d_min = d_min, max(d_min, _height_noise_disparity(params, camera_real, camera, cam_h))  # (depth; heights)
     lift = _ground_profile_lift(frame.disparity, plane, camera.fb, d_min, cam_h) if params.ground_profile else None
     ground_disp, height = ground_and_height(frame.disparity, (plane.a, plane.b, plane.c), cam_h, lift, PROFILE_LUT_STEP)
     result.height_mm, result.ground_disparity = height, ground_disp
@@ -232,7 +232,8 @@ def _drivable_by_plane(
     region = plane_anomaly_region(result.drivable, frame.disparity, ground_disp, height, min_contact=params.hole_contact, **metric)
     if params.boundaries:
         result.boundary, standing = raised_structures(height, frame.disparity, result.drivable, plane, camera, geometry,
-                                                      min_disparity=d_min, anomaly_height_mm=params.anomaly_height_mm)
+                                                      min_disparity=d_min, anomaly_height_mm=params.anomaly_height_mm,
+                                                      support_min_disparity=d_depth)
         region = (region | standing) & ~result.boundary
     result.anomaly_region = region
     result.drivable_label = region & (ground_disp > d_min)  # holes that are no anomaly: ground with missing depth
