@@ -4,7 +4,7 @@
 
 For every model, width and input size: inference ms per batch (batch 1 and 4,
 fp32 and bf16 autocast), frames per second at batch 1, one training step
-(forward + backward + SGD) at batch 4, and the peak resident memory (each
+(forward + backward + SGD) at batch 4 in fp32 and in bf16 autocast, and the peak resident memory (each
 configuration runs in a process of its own, so the peak is its own).  Prints a
 Markdown table.
 """
@@ -21,6 +21,7 @@ import time
 import torch
 
 from drivable.nets import MODELS, build_model, count_parameters
+from drivable.nets.train import native_bf16
 
 
 def _time(fn, repeats: int) -> float:
@@ -57,7 +58,18 @@ def measure(name: str, width: float, size: str, threads: int, repeats: int) -> d
         opt.step()
 
     ts = _time(step, max(repeats // 2, 1))
-    return {"params_m": count_parameters(model) / 1e6, "b1": t1, "b1_bf16": t1b, "b4": t4, "train_b4": ts, "peak_mb": peak_mb()}
+
+    def step_bf16() -> None:
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            logits = model(*x4)
+        loss = torch.nn.functional.cross_entropy(logits.float(), target)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    tsb = _time(step_bf16, max(repeats // 2, 1))
+    return {"params_m": count_parameters(model) / 1e6, "b1": t1, "b1_bf16": t1b, "b4": t4, "train_b4": ts, "train_b4_bf16": tsb,
+            "peak_mb": peak_mb()}
 
 
 def main() -> None:
@@ -72,9 +84,12 @@ def main() -> None:
     if args.single:
         print(json.dumps(measure(args.single[0], float(args.single[1]), args.single[2], args.threads, args.repeats)))
         return
-    print(f"PyTorch {torch.__version__}, {args.threads} threads\n")
-    print("| model | width | size | params (M) | infer b1 fp32 ms | fps b1 | infer b1 bf16 ms | infer b4 fp32 ms | train step b4 ms | peak RSS MB |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    native = {True: "native bfloat16 (AMX-BF16 or AVX512-BF16)", False: "no native bfloat16: bf16 autocast is emulated",
+              None: "bfloat16 support unknown"}[native_bf16()]
+    print(f"PyTorch {torch.__version__}, {args.threads} threads; this CPU: {native}\n")
+    print("| model | width | size | params (M) | infer b1 fp32 ms | fps b1 | infer b1 bf16 ms | infer b4 fp32 ms | train step b4 ms "
+          "| train step b4 bf16 ms | peak RSS MB |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name in args.models:
         for width in args.widths:
             for size in args.sizes:
@@ -82,7 +97,7 @@ def main() -> None:
                 r = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
                 print(
                     f"| {name} | {width} | {size} | {r['params_m']:.2f} | {r['b1']:.1f} | {1000 / r['b1']:.1f} | "
-                    f"{r['b1_bf16']:.1f} | {r['b4']:.1f} | {r['train_b4']:.1f} | {r['peak_mb']:.0f} |"
+                    f"{r['b1_bf16']:.1f} | {r['b4']:.1f} | {r['train_b4']:.1f} | {r['train_b4_bf16']:.1f} | {r['peak_mb']:.0f} |"
                 )
 
 

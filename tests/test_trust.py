@@ -463,6 +463,28 @@ def test_a_long_training_run_is_estimated_and_a_quick_recipe_offered():
     assert _estimate_note(TrainConfig(), seconds_per_batch=0.01, batches=10, epochs_left=10) is None
 
 
+def test_bf16_on_a_cpu_that_emulates_it_gets_a_note(tmp_path, monkeypatch):
+    import torch
+
+    from drivable.nets import train
+    from drivable.nets.config import TrainConfig
+
+    cpus = {"amx": "flags\t\t: fpu sse2 avx2 amx_bf16 amx_tile\n", "avx512": "flags : avx2 avx512f avx512_bf16\n",
+            "avx2": "processor : 0\nflags\t\t: fpu sse2 avx avx2\n", "none": "processor : 0\n"}
+    for name, text in cpus.items():
+        (tmp_path / name).write_text(text)
+    found = {name: train.native_bf16(tmp_path / name) for name in cpus}
+    assert found == {"amx": True, "avx512": True, "avx2": False, "none": None}
+    assert train.native_bf16(tmp_path / "missing") is None
+    monkeypatch.setattr(train, "native_bf16", lambda: False)
+    note = train.bf16_note(TrainConfig(bf16=True), torch.device("cpu"))
+    assert "--bf16" in note and "emulated" in note and "leave --bf16 out" in note
+    assert train.bf16_note(TrainConfig(bf16=False), torch.device("cpu")) is None
+    assert train.bf16_note(TrainConfig(bf16=True), torch.device("cuda")) is None
+    monkeypatch.setattr(train, "native_bf16", lambda: True)
+    assert train.bf16_note(TrainConfig(bf16=True), torch.device("cpu")) is None
+
+
 @pytest.mark.parametrize("argv, expected", [
     (["label", "{data}", "--out", "{tmp}/o", "--proc-size", "0", "0"], "too small"),
     (["label", "{data}", "--out", "{tmp}/o", "--crop", "0", "0", "0", "0"], "does not fit"),

@@ -139,7 +139,7 @@ def _add_training_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--size", type=int, nargs=2, default=data.size, metavar=("H", "W"), help="network input height and width (%(default)s)")
     g.add_argument("--depth-input", default=data.depth_input, choices=get_args(DepthInput), help="the depth channel the network sees (%(default)s)")
     g.add_argument("--no-augment", dest="augment", action="store_false", default=data.augment, help="no flips, crops or colour jitter")
-    g.add_argument("--bf16", action="store_true", default=cfg.bf16, help="bfloat16 autocast (AMX CPUs, GPUs)")
+    g.add_argument("--bf16", action="store_true", default=cfg.bf16, help="bfloat16 autocast (GPUs, CPUs with AMX-BF16 or AVX512-BF16; emulated and slower than fp32 elsewhere)")
     g.add_argument("--channels-last", action="store_true", default=cfg.channels_last, help="channels-last memory format (faster with --bf16 on CPUs)")
 
 

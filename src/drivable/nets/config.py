@@ -57,7 +57,8 @@ class TrainConfig:
     balancing (measured best: see README, Table I), the full weights, or none."""
     seed: int = 0
     bf16: bool = False
-    """bfloat16 autocast (fast on CPUs with AMX and on GPUs)."""
+    """bfloat16 autocast (fast on GPUs and on CPUs with AMX-BF16 or AVX512-BF16; emulated, and
+    many times slower than fp32, on other CPUs: :func:`~drivable.nets.train.native_bf16`)."""
     channels_last: bool = False
     """Channels-last memory format (faster with ``bf16`` on CPUs)."""
     proxy_epochs: int = 0

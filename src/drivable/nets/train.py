@@ -72,6 +72,37 @@ def _device() -> torch.device:
     return torch.device("cpu")
 
 
+def native_bf16(cpuinfo: str | Path = "/proc/cpuinfo") -> bool | None:
+    """Whether this CPU computes bfloat16 natively (its flags name AMX-BF16 or
+    AVX512-BF16); None where the flags cannot be read (not Linux).  Elsewhere
+    PyTorch emulates bf16 autocast, several times slower than fp32."""
+    try:
+        text = Path(cpuinfo).read_text(errors="replace")
+    except OSError:
+        return None
+    flags = next((line.split(":", 1)[1].split() for line in text.splitlines() if line.startswith("flags")), None)
+    return None if flags is None else bool({"amx_bf16", "avx512_bf16"} & set(flags))
+
+
+_NOTED: set[str] = set()
+
+
+def _note_once(note: str | None) -> None:
+    """Print ``note`` on stderr once a process (an experiment trains many networks)."""
+    if note and note not in _NOTED:
+        _NOTED.add(note)
+        print(note, file=sys.stderr)
+
+
+def bf16_note(config: TrainConfig, device: torch.device) -> str | None:
+    """A note for ``--bf16`` on a CPU that emulates bfloat16."""
+    if not config.bf16 or device.type != "cpu" or native_bf16() is not False:
+        return None
+    return ("note: --bf16 on this CPU (no AMX-BF16 or AVX512-BF16 among its flags) is emulated: a training step "
+            "takes several times as long as in fp32, up to 28x for the paper's networks (benchmarks/bench_nets.py); "
+            "leave --bf16 out here")
+
+
 def _epoch_order(n: int, seed: int, epoch: int, rank: int, world: int) -> list[int]:
     g = torch.Generator().manual_seed(seed * 100_003 + epoch)
     order = torch.randperm(n, generator=g).tolist()
@@ -207,7 +238,8 @@ def _resume(state: _State, path: Path, config: TrainConfig, device: torch.device
 
 SLOW_RUN_S = 1800.0
 """A run estimated to take longer than this gets a note on how to shorten it."""
-QUICK_CPU_RECIPE = "--model fastrgbd --width 0.5 --size 120 160 --epochs 30 --bf16 --channels-last"
+QUICK_CPU_RECIPE = "--model fastrgbd --width 0.5 --size 120 160 --epochs 30 --channels-last"
+"""(Add ``--bf16`` on a CPU with AMX-BF16 or AVX512-BF16.)"""
 
 
 def _estimate_note(config: TrainConfig, seconds_per_batch: float, batches: int, epochs_left: int) -> str | None:
@@ -219,7 +251,7 @@ def _estimate_note(config: TrainConfig, seconds_per_batch: float, batches: int, 
     return (f"note: at this pace the {epochs_left} epochs left take about {hours:.1f} h "
             f"({config.model}, width {config.width}, {config.data.size[0]}x{config.data.size[1]}); "
             f"Ctrl-C stops (finished epochs are kept) and --resume continues. "
-            f"A run of minutes on a CPU: {QUICK_CPU_RECIPE}")
+            f"A run of minutes on a CPU: {QUICK_CPU_RECIPE}{' --bf16' if native_bf16() else ''}")
 
 
 def _train_epoch(net, ds, state: _State, config: TrainConfig, epoch: int, weights, device, show: bool) -> float:
@@ -375,6 +407,7 @@ def train(
     rank, world = _distributed()
     device = _device()
     out = Path(out_dir)
+    rank == 0 and _note_once(bf16_note(config, device))
     camera, geometry = _data_camera(data_dir, labels, camera, geometry)
     if rank == 0:
         settings = _run_settings(data_dir, labels, val_labels, config, train_names, val_names, camera, geometry, init_weights)
