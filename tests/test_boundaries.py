@@ -182,3 +182,33 @@ def test_only_a_solid_object_stands_on_the_ground_beyond_the_trusted_range():
     box, railing = comp[15, 10], comp[15, 31]
     assert beyond[box] and not beyond[railing]
     assert on_drivable[box] and on_drivable[railing]
+
+
+def test_structures_part_where_depth_jumps_and_a_thin_post_stays_whole():
+    """Raised pixels join where their disparities are alike: a box in front of the
+    wall behind it are two structures, a post one pixel thin and the rail across its
+    top one (every pixel of the post lies at a depth step to the ground seen beside
+    it, and none is dropped); on one surface the components are the 8-connected ones."""
+    from drivable.masks import bounding_slices, components_with_stats
+    from drivable.sslg.boundaries import _surface_components
+
+    raised = np.zeros((30, 40), bool)
+    disparity = np.full(raised.shape, np.nan, np.float32)
+    raised[2:10, 2:38], disparity[2:10, 2:38] = True, 10.0  # a wall...
+    raised[10:20, 10:20], disparity[10:20, 10:20] = True, 13.0  # ...a box in front of it, touching it in the image
+    raised[20:29, 30], disparity[20:29, 30] = True, 20.0  # a post...
+    raised[20, 25:36], disparity[20, 25:36] = True, 20.3  # ...and its rail
+    raised[24, 31], disparity[24, 31] = True, 20.1  # (a diagonal neighbour of the post)
+    n, comp, stats = _surface_components(raised, disparity, bounding_slices(raised, margin=1))
+    wall, box, post = comp[5, 20], comp[15, 15], comp[25, 30]
+    assert n == 4 and len({wall, box, post}) == 3
+    assert comp[20, 25] == post and comp[24, 31] == post
+    assert stats[box].tolist() == [10, 10, 10, 10, 100] and stats[post, 4] == 9 + 10 + 1
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        mask = rng.random((20, 30)) < 0.5
+        n1, c1, _ = components_with_stats(mask)
+        n2, c2, _ = _surface_components(mask, np.full(mask.shape, 10.0, np.float32))
+        pairs = {(a, b) for a, b in zip(c1.ravel(), c2.ravel())}
+        assert n1 == n2 and len(pairs) == n1  # (the same partition)

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..geometry import CameraModel, FrameGeometry
 from ..labels import ANOMALY_HEIGHT_MM
-from ..masks import bounding_slices, check_map, check_mask, components_with_stats, touching_counts
+from ..masks import bounding_slices, check_map, check_mask, touching_counts
 from ..kernels import label_lookup
 from .ground import GroundPlane
 
@@ -49,9 +49,11 @@ its pixels is, so that a thin rail stays whole; drivable likewise, so that it
 reaches a pole's foot)."""
 MIN_STRUCTURE_PIXELS = 30
 """Raised components smaller than this (full-size pixels) are left to the anomaly stages."""
-DEPTH_STEP = 0.2
+DEPTH_STEP = 0.1
 """Neighbours whose disparities differ by more than this share belong to different
-surfaces (an object and the wall behind it), however close they are in the image."""
+surfaces (an object and the wall behind it), however close they are in the image
+(a surface's own neighbours differ by its slant and by noise: the D415's 0.25 px
+is 1-2.5 % of a disparity of 10-25 at 640x480)."""
 BORDER_FOOTPRINT_MM = 1000.0
 """A structure leaving the view (at the image's top or sides, or at the edge of the
 depth sensor's own field of view) is seen only in part: one more than a metre
@@ -97,16 +99,50 @@ def _ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarra
     return x * e1[0] + y * e1[1] + z * e1[2], x * e2[0] + y * e2[1] + z * e2[2]
 
 
-def _depth_steps(disparity: np.ndarray) -> np.ndarray:
-    """Pixels next to a jump in depth (their 3x3 neighbourhood's disparities differ
-    by more than ``DEPTH_STEP`` of their own)."""
-    d = np.asarray(disparity, np.float32)
-    valid = np.isfinite(d)
-    kernel = np.ones((3, 3), np.uint8)
-    top = cv2.dilate(np.where(valid, d, np.float32(0)), kernel)
-    low = cv2.erode(np.where(valid, d, np.float32(np.inf)), kernel)  # valid neighbours only
+def _alike(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Disparities of one surface: they differ by at most ``DEPTH_STEP`` of the larger (False where either is NaN)."""
     with np.errstate(invalid="ignore"):
-        return valid & (top - low > np.float32(DEPTH_STEP) * d)
+        return np.abs(a - b) <= np.float32(DEPTH_STEP) * np.fmax(a, b)
+
+
+def _surface_components(raised: np.ndarray, disparity: np.ndarray, roi: tuple[slice, slice] | None = None
+                        ) -> tuple[int, np.ndarray, np.ndarray]:
+    """The 8-connected components of ``raised`` in which neighbours join only where
+    their disparities are alike (``DEPTH_STEP``), as :func:`~drivable.masks.components_with_stats`
+    returns them: an object and the wall behind it part, a thin post stays whole
+    (every pixel of it lies at a depth step, none is dropped).
+
+    One OpenCV labelling of an image twice the size: the pixels at even rows and
+    columns, and between each two neighbours a pixel set where they join; the
+    centre of a 2x2 block touches all four, so it is set only where a diagonal
+    pair joins and all of the block's raised pixels are alike.  Only ``roi`` is
+    labelled, where given (the box around the raised pixels)."""
+    full_shape = raised.shape
+    if roi is not None:
+        raised, disparity = raised[roi], disparity[roi]
+    h, w = raised.shape
+    d = np.where(raised, disparity, np.float32(np.nan)).astype(np.float32, copy=False)
+    joined = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
+    joined[0::2, 0::2] = raised
+    joined[0::2, 1::2] = _alike(d[:, :-1], d[:, 1:])
+    joined[1::2, 0::2] = _alike(d[:-1], d[1:])
+    corners = (d[:-1, :-1], d[:-1, 1:], d[1:, :-1], d[1:, 1:])
+    lo = np.fmin(np.fmin(corners[0], corners[1]), np.fmin(corners[2], corners[3]))
+    hi = np.fmax(np.fmax(corners[0], corners[1]), np.fmax(corners[2], corners[3]))
+    joined[1::2, 1::2] = (_alike(corners[0], corners[3]) | _alike(corners[1], corners[2])) & _alike(lo, hi)
+    n, labels, big_stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(joined, 8, cv2.CV_32S, cv2.CCL_GRANA)
+    comp = np.ascontiguousarray(labels[0::2, 0::2])
+    stats = np.empty_like(big_stats)  # (a component's box ends at its pixels, never at a joining one)
+    stats[:, :2] = big_stats[:, :2] // 2
+    stats[:, 2:4] = (big_stats[:, 2:4] + 1) // 2
+    stats[:, 4] = np.bincount(comp.ravel(), minlength=n)
+    if roi is None:
+        return n, comp, stats
+    whole = np.zeros(full_shape, np.int32)
+    whole[roi] = comp
+    stats[:, 0] += roi[1].start or 0
+    stats[:, 1] += roi[0].start or 0
+    return n, whole, stats
 
 
 def _footprints(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane,
@@ -186,8 +222,7 @@ def raised_structures(
     roi = bounding_slices(raised, margin=1)
     if roi is None:
         return none
-    raised[roi] &= ~_depth_steps(disparity_g[roi])
-    n, comp, stats = components_with_stats(raised)
+    n, comp, stats = _surface_components(raised, disparity_g)
     if n <= 1:
         return none
     beyond = _ground_beyond(height_mm, disparity, drivable, support_min_disparity, min_disparity, anomaly_height_mm)
