@@ -130,12 +130,9 @@ def _surface_components(raised: np.ndarray, disparity: np.ndarray, roi: tuple[sl
     lo = np.fmin(np.fmin(corners[0], corners[1]), np.fmin(corners[2], corners[3]))
     hi = np.fmax(np.fmax(corners[0], corners[1]), np.fmax(corners[2], corners[3]))
     joined[1::2, 1::2] = (_alike(corners[0], corners[3]) | _alike(corners[1], corners[2])) & _alike(lo, hi)
-    n, labels, big_stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(joined, 8, cv2.CV_32S, cv2.CCL_GRANA)
+    n, labels = cv2.connectedComponentsWithAlgorithm(joined, 8, cv2.CV_32S, cv2.CCL_SPAGHETTI)
     comp = np.ascontiguousarray(labels[0::2, 0::2])
-    stats = np.empty_like(big_stats)  # (a component's box ends at its pixels, never at a joining one)
-    stats[:, :2] = big_stats[:, :2] // 2
-    stats[:, 2:4] = (big_stats[:, 2:4] + 1) // 2
-    stats[:, 4] = np.bincount(comp.ravel(), minlength=n)
+    stats = _label_stats(comp, n)  # (OpenCV's own statistics of the large image cost ten times the labelling)
     if roi is None:
         return n, comp, stats
     whole = np.zeros(full_shape, np.int32)
@@ -143,6 +140,26 @@ def _surface_components(raised: np.ndarray, disparity: np.ndarray, roi: tuple[sl
     stats[:, 0] += roi[1].start or 0
     stats[:, 1] += roi[0].start or 0
     return n, whole, stats
+
+
+def _label_stats(comp: np.ndarray, n: int) -> np.ndarray:
+    """``cv2.connectedComponentsWithStats``'s statistics (x, y, width, height, area) of
+    a labelled image, by one sort of its labelled pixels (row 0 left zero)."""
+    at = np.flatnonzero(comp)
+    labels = comp.ravel()[at]
+    order = np.argsort(labels, kind="stable")  # (stable: each label's pixels stay in row-major order)
+    labels, at = labels[order], at[order]
+    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]]) if labels.size else np.zeros(0, np.intp)
+    rows, cols = np.divmod(at, comp.shape[1])
+    stats = np.zeros((n, 5), np.int32)
+    if starts.size:
+        k = labels[starts]
+        x0, y0 = np.minimum.reduceat(cols, starts), rows[starts]
+        stats[k, 0], stats[k, 1] = x0, y0
+        stats[k, 2] = np.maximum.reduceat(cols, starts) - x0 + 1
+        stats[k, 3] = rows[np.r_[starts[1:], labels.size] - 1] - y0 + 1
+        stats[k, 4] = np.diff(np.r_[starts, labels.size])
+    return stats
 
 
 def _footprints(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane,
@@ -222,7 +239,7 @@ def raised_structures(
     roi = bounding_slices(raised, margin=1)
     if roi is None:
         return none
-    n, comp, stats = _surface_components(raised, disparity_g)
+    n, comp, stats = _surface_components(raised, disparity_g, roi)
     if n <= 1:
         return none
     beyond = _ground_beyond(height_mm, disparity, drivable, support_min_disparity, min_disparity, anomaly_height_mm)
