@@ -87,7 +87,17 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
         "sparse_rows": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *row_pass(GMRPD_GEOMETRY.crop(rgb))),
         "sparse_rows, columns": (kernels._sparse_rows_loop, kernels._sparse_rows_numpy, *column_pass(GMRPD_GEOMETRY.crop(rgb))),
         "contact_walk": (kernels._contact_walk_loop, kernels._contact_walk_numpy, *contact_starts(res)),
+        "alike_components": (kernels._alike_components_loop, kernels._alike_components_numpy, *raised_grid(res)),
     }
+
+
+def raised_grid(res) -> tuple:
+    """Default mode's raised structures on their 2x2 grid, with the grid's disparity, as the boundaries split them."""
+    from drivable.sslg.boundaries import DEPTH_STEP, _pooled
+
+    with np.errstate(invalid="ignore"):
+        raised = _pooled((res.height_mm >= 50.0) & ~res.drivable)
+    return raised, _pooled(res.frame.disparity), np.float32(DEPTH_STEP)
 
 
 def contact_starts(res) -> tuple:

@@ -446,3 +446,15 @@ def test_the_walk_down_to_the_ground_is_the_same_in_numba_and_numpy():
     a, b = both(kernels._contact_walk_loop, kernels._contact_walk_numpy, rows, cols, d, reach, disparity, ground,
                 np.zeros(ground.shape, bool))
     assert a.any() and np.array_equal(a, b)
+
+
+def test_components_that_part_where_depth_jumps_are_the_same_in_numba_and_numpy():
+    rng = np.random.default_rng(4)
+    for _ in range(60):
+        h, w = rng.integers(1, 30), rng.integers(1, 40)
+        raised = rng.random((h, w)) < rng.uniform(0.3, 0.9)
+        d = (rng.choice([10.0, 10.5, 12.0, 20.0], size=(h, w)) + rng.normal(0, 0.3, (h, w))).astype(np.float32)
+        d[rng.random((h, w)) < 0.05] = np.nan  # (raised or not: NaN joins nothing)
+        a, b = both(kernels._alike_components_loop, kernels._alike_components_numpy, raised, d, np.float32(0.1))
+        assert a[0] == b[0] and np.array_equal(a[1], b[1]) and np.array_equal(a[2], b[2])
+    assert a[0] > 2

@@ -30,7 +30,7 @@ __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "l
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
     "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
     "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts", "without_last_runs",
-    "png_unfilter", "png_unfilter_compiled", "contact_walk"]
+    "png_unfilter", "png_unfilter_compiled", "contact_walk", "alike_components"]
 
 
 @functools.cache
@@ -170,6 +170,7 @@ def warm_up() -> None:
     for depth in (np.zeros((4, 4), np.uint16), np.zeros((4, 4), np.uint16)[:, 1:]):  # (a whole frame, a crop of one)
         lookup_u16(float_table, depth)
     contact_walk(np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1), np.ones(1), image, image, np.zeros((4, 4), bool))
+    alike_components(mask, image, 0.1)
     for bpp in (1, 2, 3, 4):  # (a label, depth, colour, colour with alpha)
         png_unfilter(np.zeros((2, 1 + 2 * bpp), np.uint8), bpp)
 
@@ -1242,6 +1243,131 @@ def contact_walk(rows: np.ndarray, cols: np.ndarray, d: np.ndarray, reach: np.nd
             or out.dtype != bool or disparity.ndim != 2:
         raise ValueError("contact_walk: one row, column, disparity and reach per start; two maps and a boolean mask of one 2-D shape")
     return _run(_contact_walk_loop, _contact_walk_numpy, rows, cols, d, reach, disparity, ground, out)
+
+
+# --- connected components that part where depth jumps -------------------------------------------
+
+
+def _alike_components_loop(raised, d, step):
+    h, w = raised.shape
+    parent = np.arange(h * w, dtype=np.int32)
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+    def union(a, b):
+        ra, rb = find(a), find(b)
+        if ra < rb:
+            parent[rb] = ra
+        elif rb < ra:
+            parent[ra] = rb
+    for i in range(h):
+        for j in range(w):
+            p, v = i * w + j, d[i, j]
+            if raised[i, j]:
+                if j + 1 < w and raised[i, j + 1] and abs(v - d[i, j + 1]) <= step * max(v, d[i, j + 1]):
+                    union(p, p + 1)
+                if i + 1 < h and raised[i + 1, j] and abs(v - d[i + 1, j]) <= step * max(v, d[i + 1, j]):
+                    union(p, p + w)
+            if i + 1 == h or j + 1 == w:
+                continue
+            ra, rb, rc, re = raised[i, j], raised[i, j + 1], raised[i + 1, j], raised[i + 1, j + 1]
+            a, b, c, e = v, d[i, j + 1], d[i + 1, j], d[i + 1, j + 1]
+            # (the 2x2 block at (i, j) joins whole where a diagonal pair is alike and all its raised pixels are)
+            if not ((ra and re and abs(a - e) <= step * max(a, e)) or (rb and rc and abs(b - c) <= step * max(b, c))):
+                continue
+            lo, hi, first = np.float32(0.0), np.float32(0.0), -1
+            for q, x, on in ((p, a, ra), (p + 1, b, rb), (p + w, c, rc), (p + w + 1, e, re)):
+                if on and x == x:  # (NaN left out, as fmin and fmax leave it)
+                    if first < 0:
+                        lo, hi, first = x, x, q
+                    else:
+                        lo, hi = min(lo, x), max(hi, x)
+            if first >= 0 and hi - lo <= step * hi:
+                for q, on in ((p, ra), (p + 1, rb), (p + w, rc), (p + w + 1, re)):
+                    if on:
+                        union(first, q)
+    labels, names = np.zeros((h, w), np.int32), np.zeros(h * w, np.int32)
+    stats = np.empty((h * w + 1, 5), np.int32)  # (each row set when its component is named)
+    n = 1
+    for i in range(h):
+        for j in range(w):
+            if not raised[i, j]:
+                continue
+            r = find(i * w + j)
+            if names[r] == 0:
+                names[r] = n
+                stats[n, 0], stats[n, 1], stats[n, 2], stats[n, 3], stats[n, 4] = j, i, j, i, 0
+                n += 1
+            k = names[r]
+            labels[i, j] = k
+            stats[k, 0], stats[k, 2], stats[k, 3] = min(stats[k, 0], j), max(stats[k, 2], j), i
+            stats[k, 4] += 1
+    stats[:n, 2:4] -= stats[:n, 0:2] - 1
+    stats[0] = 0
+    return n, labels, stats[:n].copy()
+
+
+def _alike(a, b, step):
+    with np.errstate(invalid="ignore"):
+        return np.abs(a - b) <= step * np.fmax(a, b)
+
+
+def _alike_components_numpy(raised, disparity, step):
+    h, w = raised.shape
+    d = np.where(raised, disparity, np.float32(np.nan))
+    joined = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)  # (the pixels at even rows and columns, what joins them between)
+    joined[0::2, 0::2] = raised
+    joined[0::2, 1::2] = _alike(d[:, :-1], d[:, 1:], step)
+    joined[1::2, 0::2] = _alike(d[:-1], d[1:], step)
+    corners = (d[:-1, :-1], d[:-1, 1:], d[1:, :-1], d[1:, 1:])
+    lo = np.fmin(np.fmin(corners[0], corners[1]), np.fmin(corners[2], corners[3]))
+    hi = np.fmax(np.fmax(corners[0], corners[1]), np.fmax(corners[2], corners[3]))
+    joined[1::2, 1::2] = (_alike(corners[0], corners[3], step) | _alike(corners[1], corners[2], step)) & _alike(lo, hi, step)
+    n, big = cv2.connectedComponentsWithAlgorithm(joined, 8, cv2.CV_32S, cv2.CCL_SPAGHETTI)
+    comp = np.ascontiguousarray(big[0::2, 0::2])
+    at = np.flatnonzero(comp)
+    labels = comp.ravel()[at]
+    order = np.argsort(labels, kind="stable")  # (stable: each component's pixels stay in row-major order)
+    labels, at = labels[order], at[order]
+    stats = np.zeros((n, 5), np.int32)
+    if at.size == 0:
+        return n, comp, stats
+    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
+    rows, cols = np.divmod(at, w)
+    name = np.zeros(n, np.int32)  # (renamed in the order of their first pixel, as the loop names them)
+    name[labels[starts]] = np.argsort(np.argsort(at[starts])) + 1
+    k = name[labels[starts]]
+    x0 = np.minimum.reduceat(cols, starts)
+    stats[k, 0], stats[k, 1] = x0, rows[starts]
+    stats[k, 2] = np.maximum.reduceat(cols, starts) - x0 + 1
+    stats[k, 3] = rows[np.r_[starts[1:], labels.size] - 1] - rows[starts] + 1
+    stats[k, 4] = np.diff(np.r_[starts, labels.size])
+    return n, name[comp], stats
+
+
+def alike_components(raised: np.ndarray, disparity: np.ndarray, step: float) -> tuple[int, np.ndarray, np.ndarray]:
+    """The 8-connected components of the mask ``raised`` in which neighbours join only
+    where their disparities are alike (``|a - b| <= step max(a, b)``, float32), as
+    ``cv2.connectedComponentsWithStats`` returns them (``n``, int32 labels numbered
+    in the order of their first pixel, row-major, and x, y, width, height, area per
+    label; label 0 the rest).  A 2x2 block's diagonal neighbours join where they are
+    alike and all of the block's pixels of the mask are, and then the whole block
+    does.  The twin: one OpenCV labelling of an image twice the size, the pixels at
+    even rows and columns and between each two neighbours a pixel set where they
+    join (the centre of a block touches all four), and the statistics by one sort.
+
+    >>> m = np.ones((2, 4), bool); d = np.array([[10, 10, 20, 20], [10, 10, 20, 20]], np.float32)
+    >>> n, lab, st = alike_components(m, d, 0.1); n, lab.tolist(), st[1:, 4].tolist()
+    (3, [[1, 1, 2, 2], [1, 1, 2, 2]], [4, 4])
+    """
+    raised = np.ascontiguousarray(raised, dtype=bool)
+    disparity = np.ascontiguousarray(disparity, dtype=np.float32)
+    if raised.shape != disparity.shape or raised.ndim != 2:
+        raise ValueError("alike_components: a mask and a disparity map of one 2-D shape")
+    return _run(_alike_components_loop, _alike_components_numpy, raised, disparity, np.float32(step))
 
 
 # --- a sparse matrix times the rows of an image (the resize's passes) --------------------------------

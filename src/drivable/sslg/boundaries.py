@@ -34,7 +34,7 @@ import numpy as np
 from ..geometry import CameraModel, FrameGeometry
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, touching_counts
-from ..kernels import label_lookup
+from ..kernels import alike_components, label_lookup
 from .ground import GroundPlane
 
 __all__ = ["MAX_OBJECT_FOOTPRINT_MM", "raised_structures", "drop_boundary_anomalies"]
@@ -99,67 +99,22 @@ def _ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarra
     return x * e1[0] + y * e1[1] + z * e1[2], x * e2[0] + y * e2[1] + z * e2[2]
 
 
-def _alike(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Disparities of one surface: they differ by at most ``DEPTH_STEP`` of the larger (False where either is NaN)."""
-    with np.errstate(invalid="ignore"):
-        return np.abs(a - b) <= np.float32(DEPTH_STEP) * np.fmax(a, b)
-
-
 def _surface_components(raised: np.ndarray, disparity: np.ndarray, roi: tuple[slice, slice] | None = None
                         ) -> tuple[int, np.ndarray, np.ndarray]:
     """The 8-connected components of ``raised`` in which neighbours join only where
-    their disparities are alike (``DEPTH_STEP``), as :func:`~drivable.masks.components_with_stats`
-    returns them: an object and the wall behind it part, a thin post stays whole
-    (every pixel of it lies at a depth step, none is dropped).
-
-    One OpenCV labelling of an image twice the size: the pixels at even rows and
-    columns, and between each two neighbours a pixel set where they join; the
-    centre of a 2x2 block touches all four, so it is set only where a diagonal
-    pair joins and all of the block's raised pixels are alike.  Only ``roi`` is
-    labelled, where given (the box around the raised pixels)."""
-    full_shape = raised.shape
-    if roi is not None:
-        raised, disparity = raised[roi], disparity[roi]
-    h, w = raised.shape
-    d = np.where(raised, disparity, np.float32(np.nan)).astype(np.float32, copy=False)
-    joined = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
-    joined[0::2, 0::2] = raised
-    joined[0::2, 1::2] = _alike(d[:, :-1], d[:, 1:])
-    joined[1::2, 0::2] = _alike(d[:-1], d[1:])
-    corners = (d[:-1, :-1], d[:-1, 1:], d[1:, :-1], d[1:, 1:])
-    lo = np.fmin(np.fmin(corners[0], corners[1]), np.fmin(corners[2], corners[3]))
-    hi = np.fmax(np.fmax(corners[0], corners[1]), np.fmax(corners[2], corners[3]))
-    joined[1::2, 1::2] = (_alike(corners[0], corners[3]) | _alike(corners[1], corners[2])) & _alike(lo, hi)
-    n, labels = cv2.connectedComponentsWithAlgorithm(joined, 8, cv2.CV_32S, cv2.CCL_SPAGHETTI)
-    comp = np.ascontiguousarray(labels[0::2, 0::2])
-    stats = _label_stats(comp, n)  # (OpenCV's own statistics of the large image cost ten times the labelling)
+    their disparities are alike (``DEPTH_STEP``, :func:`~drivable.kernels.alike_components`),
+    as :func:`~drivable.masks.components_with_stats` returns them: an object and the
+    wall behind it part, a thin post stays whole (every pixel of it lies at a depth
+    step to what is seen beside it, and none is dropped).  Only ``roi`` is labelled,
+    where given (the box around the raised pixels)."""
     if roi is None:
-        return n, comp, stats
-    whole = np.zeros(full_shape, np.int32)
+        return alike_components(raised, disparity, DEPTH_STEP)
+    n, comp, stats = alike_components(raised[roi], disparity[roi], DEPTH_STEP)
+    whole = np.zeros(raised.shape, np.int32)
     whole[roi] = comp
-    stats[:, 0] += roi[1].start or 0
-    stats[:, 1] += roi[0].start or 0
+    stats[1:, 0] += roi[1].start or 0
+    stats[1:, 1] += roi[0].start or 0
     return n, whole, stats
-
-
-def _label_stats(comp: np.ndarray, n: int) -> np.ndarray:
-    """``cv2.connectedComponentsWithStats``'s statistics (x, y, width, height, area) of
-    a labelled image, by one sort of its labelled pixels (row 0 left zero)."""
-    at = np.flatnonzero(comp)
-    labels = comp.ravel()[at]
-    order = np.argsort(labels, kind="stable")  # (stable: each label's pixels stay in row-major order)
-    labels, at = labels[order], at[order]
-    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]]) if labels.size else np.zeros(0, np.intp)
-    rows, cols = np.divmod(at, comp.shape[1])
-    stats = np.zeros((n, 5), np.int32)
-    if starts.size:
-        k = labels[starts]
-        x0, y0 = np.minimum.reduceat(cols, starts), rows[starts]
-        stats[k, 0], stats[k, 1] = x0, y0
-        stats[k, 2] = np.maximum.reduceat(cols, starts) - x0 + 1
-        stats[k, 3] = rows[np.r_[starts[1:], labels.size] - 1] - y0 + 1
-        stats[k, 4] = np.diff(np.r_[starts, labels.size])
-    return stats
 
 
 def _footprints(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane,
