@@ -1290,7 +1290,7 @@ def _alike_components_loop(raised, d, step):
                     if on:
                         union(first, q)
     labels, names = np.zeros((h, w), np.int32), np.zeros(h * w, np.int32)
-    stats = np.empty((h * w + 1, 5), np.int32)  # (each row set when its component is named)
+    stats = np.empty((np.count_nonzero(raised) + 1, 5), np.int32)  # (each row set when its component is named)
     n = 1
     for i in range(h):
         for j in range(w):
