@@ -684,8 +684,9 @@ def _closure_and_reach_loop(drivable, disparity, ground, height, min_ground, ano
             g = ground[i, j]
             in_range = g > min_ground
             near = disparity[i, j] >= min_ground
-            closure[i, j] = (g > 0 and not in_range and not near) or (height[i, j] < low and not drivable[i, j])
-            reach[i, j] = in_range or near
+            # (bitwise, not short-circuit: no branch per pixel, so the loop vectorises)
+            closure[i, j] = ((g > 0) & (in_range == False) & (near == False)) | ((height[i, j] < low) & (drivable[i, j] == False))  # noqa: E712
+            reach[i, j] = in_range | near
     return closure, reach
 
 
