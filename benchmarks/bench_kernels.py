@@ -93,10 +93,11 @@ def kernel_arguments(data: Path) -> dict[str, tuple]:
 
 def raised_grid(res) -> tuple:
     """Default mode's raised structures on their 2x2 grid, with the grid's disparity, as the boundaries split them."""
+    from drivable.labels import ANOMALY_HEIGHT_MM
     from drivable.sslg.boundaries import DEPTH_STEP, _pooled
 
     with np.errstate(invalid="ignore"):
-        raised = _pooled((res.height_mm >= 50.0) & ~res.drivable)
+        raised = _pooled((res.height_mm >= ANOMALY_HEIGHT_MM) & ~res.drivable)
     return raised, _pooled(res.frame.disparity), np.float32(DEPTH_STEP)
 
 
