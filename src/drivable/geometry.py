@@ -128,7 +128,7 @@ class DepthNoise:
         >>> round(D415.noise.height_range_mm(50 / 3, 1500.0, D415))
         3340
         """
-        z = np.geomspace(max(camera.min_depth_mm, 100.0), max(camera.max_depth_mm, 200.0), 400)
+        z = _depth_samples(max(camera.min_depth_mm, 100.0), max(camera.max_depth_mm, 200.0))
         ok = camera_height_mm * self.sigma_mm(z, camera) / z <= error_mm
         if ok.all():
             return float("inf")
@@ -137,6 +137,15 @@ class DepthNoise:
         first = int(np.argmax(ok))  # (very near pixels of a ToF camera may be too noisy: skipped)
         bad = np.flatnonzero(~ok[first:])
         return float("inf") if bad.size == 0 else float(z[first + bad[0] - 1])
+
+
+@functools.lru_cache(maxsize=16)
+def _depth_samples(near_mm: float, far_mm: float) -> np.ndarray:
+    """400 depths from ``near_mm`` to ``far_mm``, evenly spaced in log (read-only:
+    shared by every frame of a camera; ``np.geomspace`` costs a frame 60 us)."""
+    z = np.geomspace(near_mm, far_mm, 400)
+    z.flags.writeable = False
+    return z
 
 
 RANGE_ERROR_FACTOR = 2.5

@@ -18,7 +18,7 @@ import numpy as np
 
 from .kernels import label_lookup, ring_counts
 
-__all__ = ["check_mask", "check_map", "bounding_slices", "fill_holes", "hysteresis", "touching_counts", "components_with_stats"]
+__all__ = ["check_mask", "check_map", "bounding_slices", "fill_holes", "holes_of", "hysteresis", "touching_counts", "components_with_stats"]
 
 
 def check_mask(mask: np.ndarray, name: str = "mask", shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -42,7 +42,7 @@ def check_map(values: np.ndarray, name: str = "map", shape: tuple[int, ...] | No
     ValueError: disparity has shape (2, 3), expected (3, 2)
     """
     values = np.asarray(values)
-    if values.ndim != 2 or not (np.issubdtype(values.dtype, np.number) or values.dtype == bool):
+    if values.ndim != 2 or values.dtype.kind not in "biufc":  # (bool or numeric: np.issubdtype costs ten times more)
         raise ValueError(f"{name} must be a 2-D numeric array, got {values.dtype} of shape {values.shape}")
     if shape is not None and values.shape != tuple(shape):
         raise ValueError(f"{name} has shape {values.shape}, expected {tuple(shape)}")
@@ -70,13 +70,28 @@ def bounding_slices(mask: np.ndarray, margin: int = 1) -> tuple[slice, slice] | 
     return slice(max(r0 - margin, 0), min(r1 + 1 + margin, h)), slice(max(c0 - margin, 0), min(c1 + 1 + margin, w))
 
 
+def _flooded(mask: np.ndarray) -> np.ndarray:
+    """``mask`` as uint8 with the False pixels 4-connected to the image border set to 2."""
+    flood = cv2.copyMakeBorder(check_mask(mask).view(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    cv2.floodFill(flood, None, (0, 0), 2, flags=4)
+    return flood[1:-1, 1:-1]
+
+
 def fill_holes(mask: np.ndarray) -> np.ndarray:
     """MATLAB ``imfill(mask, 'holes')``: every False region not 4-connected to the
     image border becomes True."""
-    mask = check_mask(mask)
-    flood = cv2.copyMakeBorder(mask.view(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
-    cv2.floodFill(flood, None, (0, 0), 2, flags=4)
-    return flood[1:-1, 1:-1] != 2
+    return _flooded(mask) != 2
+
+
+def holes_of(mask: np.ndarray) -> np.ndarray:
+    """The holes of ``mask``: its False pixels not 4-connected to the image border
+    (``fill_holes(mask) & ~mask`` in one comparison).
+
+    >>> m = np.ones((4, 4), bool); m[1, 1] = False; m[0, 3] = False
+    >>> np.argwhere(holes_of(m)).tolist()
+    [[1, 1]]
+    """
+    return _flooded(mask) == 0
 
 
 def hysteresis(weak: np.ndarray, strong: np.ndarray) -> np.ndarray:

@@ -232,6 +232,9 @@ def _pooled(image: np.ndarray) -> np.ndarray:
     largest valid value, NaN where none is): a rail one pixel thin stays whole, and
     the drivable area reaches a pole's foot."""
     h, w = image.shape
+    if image.dtype == bool and GRID == 2 and h % 2 == 0 and w % 2 == 0 and image.flags.c_contiguous:
+        pairs = image.view(np.uint16)  # (a block's any: two pixels of a row as one 16-bit word, two rows or'ed)
+        return (pairs[0::2] | pairs[1::2]) != 0
     if image.dtype == bool:  # (a block's any: OpenCV's maximum over the block at its corner, then every GRID-th pixel)
         block = cv2.dilate(image.view(np.uint8), np.ones((GRID, GRID), np.uint8), anchor=(0, 0),
                            borderType=cv2.BORDER_CONSTANT, borderValue=0)
@@ -253,6 +256,12 @@ def _pooled(image: np.ndarray) -> np.ndarray:
 def _full_size(grid: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """A uint8 or boolean map on the ``GRID`` map back at full size (each grid pixel its block)."""
     src = grid.view(np.uint8) if grid.dtype == bool else grid
+    if GRID == 2 and src.dtype == np.uint8:  # (each byte twice as one 16-bit word, each row twice: a third of a resize's time)
+        words = np.empty((src.shape[0], 2, src.shape[1]), np.uint16)
+        np.multiply(src, np.uint16(257), out=words[:, 0])
+        words[:, 1] = words[:, 0]
+        up = words.view(np.uint8).reshape(2 * src.shape[0], 2 * src.shape[1])[: shape[0], : shape[1]]
+        return up.view(bool) if grid.dtype == bool else up
     up = cv2.resize(src, (grid.shape[1] * GRID, grid.shape[0] * GRID), interpolation=cv2.INTER_NEAREST)[: shape[0], : shape[1]]
     return up.view(bool) if grid.dtype == bool else up
 

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from ..labels import ANOMALY_HEIGHT_MM
-from ..masks import bounding_slices, check_map, check_mask, fill_holes, touching_counts
+from ..masks import bounding_slices, check_map, check_mask, fill_holes, holes_of, touching_counts
 from . import matlab_compat as mc
 from ..kernels import clipped_inside, closure_and_reach, label_lookup
 
@@ -67,9 +67,9 @@ def enclosed_holes(drivable: np.ndarray, closure: np.ndarray | None = None, *, m
     """
     drivable = check_mask(drivable, "drivable")
     if closure is None or not closure.any():
-        return fill_holes(drivable) & ~drivable
+        return holes_of(drivable)
     wall = drivable | closure
-    holes = fill_holes(wall) & ~wall
+    holes = holes_of(wall)
     roi = bounding_slices(holes, margin=1)
     if roi is None:
         return holes

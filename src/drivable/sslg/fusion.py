@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from ..geometry import CameraModel
-from ..labels import ANOMALY, ANOMALY_HEIGHT_MM, DRIVABLE, UNKNOWN
+from ..labels import ANOMALY, ANOMALY_HEIGHT_MM, DRIVABLE
 from ..kernels import contact_walk
 from ..masks import bounding_slices, check_mask, hysteresis
 from . import matlab_compat as mc
@@ -60,8 +60,7 @@ def final_label(
         anomaly = mc.medfilt2_binary(anomaly, median_size)
     if seed is not None:
         anomaly = hysteresis(anomaly, fused >= seed)
-    label = np.full(fused.shape, UNKNOWN, np.uint8)
-    label[drivable] = DRIVABLE
+    label = drivable.view(np.uint8) * np.uint8(DRIVABLE)  # (UNKNOWN is 0: a product, a tenth of a masked assignment's time)
     label[anomaly] = ANOMALY
     return label, anomaly
 
