@@ -35,7 +35,7 @@ from ..geometry import CameraModel, FrameGeometry
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, touching_counts
 from ..kernels import alike_components, label_lookup
-from .ground import GroundPlane
+from .ground import GroundPlane, footprint_lengths
 
 __all__ = ["MAX_OBJECT_FOOTPRINT_MM", "raised_structures", "drop_boundary_anomalies"]
 
@@ -83,22 +83,6 @@ fence, seen through and split by depth steps, a small share: what stands beyond 
 drivable area is believed only where it is solid)."""
 
 
-def _ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarray, plane: GroundPlane,
-                        camera: CameraModel, geometry: FrameGeometry) -> tuple[np.ndarray, np.ndarray]:
-    """Two orthogonal coordinates (mm) on the ground plane of the pixels ``rows, cols``:
-    their 3-D points (Eq. 4) projected onto the plane."""
-    n, _ = plane.normal_and_height(camera, geometry)
-    sr, sc = geometry.scale
-    cx, cy = camera.principal_point
-    z = camera.fb / disparity.astype(np.float64)
-    x = ((cols + 0.5) * sc - 0.5 + geometry.col_start - cx) * z / camera.fx
-    y = ((rows + 0.5) * sr - 0.5 + geometry.row_start - cy) * z / camera.fy_px
-    e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
-    e1 /= np.linalg.norm(e1)
-    e2 = np.array([n[1] * e1[2] - n[2] * e1[1], n[2] * e1[0] - n[0] * e1[2], n[0] * e1[1] - n[1] * e1[0]])  # (n x e1: np.cross costs more)
-    return x * e1[0] + y * e1[1] + z * e1[2], x * e2[0] + y * e2[1] + z * e2[2]
-
-
 def _surface_components(raised: np.ndarray, disparity: np.ndarray, roi: tuple[slice, slice] | None = None
                         ) -> tuple[int, np.ndarray, np.ndarray]:
     """The 8-connected components of ``raised`` in which neighbours join only where
@@ -115,31 +99,6 @@ def _surface_components(raised: np.ndarray, disparity: np.ndarray, roi: tuple[sl
     stats[1:, 0] += roi[1].start or 0
     stats[1:, 1] += roi[0].start or 0
     return n, whole, stats
-
-
-def _footprints(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane,
-                camera: CameraModel, geometry: FrameGeometry, which: np.ndarray) -> np.ndarray:
-    """The length (mm) of the footprint on the ground of every labelled component
-    of the ``GRID`` map ``comp`` that ``which`` selects (0 for the others): the
-    ends are metres apart.  Only the box around the selected components is read."""
-    out = np.zeros(n)
-    if not which.any():
-        return out
-    box = stats[which]
-    r0, c0 = int(box[:, 1].min()), int(box[:, 0].min())
-    r1, c1 = int((box[:, 1] + box[:, 3]).max()), int((box[:, 0] + box[:, 2]).max())
-    comp, disparity = comp[r0:r1, c0:c1], disparity[r0:r1, c0:c1]
-    at = np.flatnonzero(which[comp])
-    labels = comp.ravel()[at].astype(np.intp)
-    rows, cols = np.divmod(at, comp.shape[1])
-    a, b = _ground_coordinates(disparity.ravel()[at], (rows + r0) * GRID, (cols + c0) * GRID, plane, camera, geometry)
-    order = np.argsort(labels, kind="stable")
-    labels, a, b = labels[order], a[order], b[order]
-    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])  # one run per component
-    extent_a = np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts)
-    extent_b = np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts)
-    out[labels[starts]] = np.hypot(extent_a, extent_b)
-    return out
 
 
 def raised_structures(
@@ -198,8 +157,8 @@ def raised_structures(
     if n <= 1:
         return none
     beyond = _ground_beyond(height_mm, disparity, drivable, support_min_disparity, min_disparity, anomaly_height_mm)
-    long, standing = _split_by_footprint(comp, n, stats, disparity_g, drivable_g, lambda which: _footprints(
-        comp, n, stats, disparity_g, plane, camera, geometry, which), max_footprint_mm, beyond)
+    long, standing = _split_by_footprint(comp, n, stats, disparity_g, drivable_g, lambda which: footprint_lengths(
+        comp, n, stats, disparity_g, plane, camera, geometry, which, pixel_step=GRID), max_footprint_mm, beyond)
     return _structure_masks(comp, stats, long, standing, raised_full, disparity, min_disparity)
 
 

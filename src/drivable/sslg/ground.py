@@ -32,6 +32,8 @@ __all__ = [
     "plane_support",
     "refine_metric",
     "height_above_ground",
+    "ground_coordinates",
+    "footprint_lengths",
     "trusted_min_disparity",
     "ground_profile",
 ]
@@ -143,6 +145,67 @@ def height_above_ground(disparity: np.ndarray, ground_disparity: np.ndarray, cam
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.float32(camera_height_mm) * (1.0 - ground_disparity / disparity)
     out[~(disparity > 0)] = np.nan
+    return out
+
+
+def ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarray, plane: GroundPlane,
+                       camera: CameraModel, geometry: FrameGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """Two orthogonal coordinates (mm) on the ground plane of the processing pixels
+    ``rows, cols`` with disparities ``disparity``: their 3-D points (Eq. 4)
+    projected onto the plane."""
+    n, _ = plane.normal_and_height(camera, geometry)
+    sr, sc = geometry.scale
+    cx, cy = camera.principal_point
+    z = camera.fb / disparity.astype(np.float64)
+    x = ((cols + 0.5) * sc - 0.5 + geometry.col_start - cx) * z / camera.fx
+    y = ((rows + 0.5) * sr - 0.5 + geometry.row_start - cy) * z / camera.fy_px
+    e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    e1 /= np.linalg.norm(e1)
+    e2 = np.array([n[1] * e1[2] - n[2] * e1[1], n[2] * e1[0] - n[0] * e1[2], n[0] * e1[1] - n[1] * e1[0]])  # (n x e1: np.cross costs more)
+    return x * e1[0] + y * e1[1] + z * e1[2], x * e2[0] + y * e2[1] + z * e2[2]
+
+
+def footprint_lengths(components: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane,
+                      camera: CameraModel, geometry: FrameGeometry, which: np.ndarray, pixel_step: int = 1) -> np.ndarray:
+    """The length (mm) of the footprint on the ground of every labelled component
+    that ``which`` selects (0 for the others): how far apart its ends are, its
+    pixels' points (:func:`ground_coordinates`) on the ground plane.  ``components``
+    and ``stats`` as :func:`~drivable.masks.components_with_stats` gives them, on a
+    map of every ``pixel_step``-th processing pixel (a pooled map), with the
+    disparities ``disparity`` of that map; only the box around the selected
+    components is read.
+
+    Examples
+    --------
+    A ground seen by GMRPD's camera: a speck (component 1, first in scan order) has
+    no length, a band across the view 600 pixels wide is 1.6 m long.
+
+    >>> from drivable.geometry import D415, GMRPD_GEOMETRY
+    >>> from drivable.masks import components_with_stats
+    >>> plane = GroundPlane(0.0, 0.15, -30.0)
+    >>> m = np.zeros((480, 640), bool); m[400, 20:620] = True; m[300, 300:303] = True
+    >>> n, comp, stats = components_with_stats(m)
+    >>> d = np.where(m, plane.disparity(m.shape), np.nan).astype(np.float32)
+    >>> [round(float(v) / 1000, 1) for v in footprint_lengths(comp, n, stats, d, plane, D415, GMRPD_GEOMETRY, np.array([False, True, True]))]
+    [0.0, 0.0, 1.6]
+    """
+    out = np.zeros(n)
+    if not which.any():
+        return out
+    box = stats[which]
+    r0, c0 = int(box[:, 1].min()), int(box[:, 0].min())
+    r1, c1 = int((box[:, 1] + box[:, 3]).max()), int((box[:, 0] + box[:, 2]).max())
+    comp, disparity = components[r0:r1, c0:c1], disparity[r0:r1, c0:c1]
+    at = np.flatnonzero(which[comp])
+    labels = comp.ravel()[at].astype(np.intp)
+    rows, cols = np.divmod(at, comp.shape[1])
+    a, b = ground_coordinates(disparity.ravel()[at], (rows + r0) * pixel_step, (cols + c0) * pixel_step, plane, camera, geometry)
+    order = np.argsort(labels, kind="stable")
+    labels, a, b = labels[order], a[order], b[order]
+    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])  # one run per component
+    extent_a = np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts)
+    extent_b = np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts)
+    out[labels[starts]] = np.hypot(extent_a, extent_b)
     return out
 
 
