@@ -34,6 +34,7 @@ ROWS: list[tuple[str, str, dict]] = [
     ("**default**", "default", {}),
     ("default, no range limit (range_limit=False)", "default", {"range_limit": False}),
     ("default, boundaries as anomalies (boundaries=False)", "default", {"boundaries": False}),
+    ("default, markings as anomalies (ground_markings=False)", "default", {"ground_markings": False}),
     ("default, no 3-D plane fallback (ground_fallback=False)", "default", {"ground_fallback": False}),
     ("default, one ground plane, no profile along the view (ground_profile=False)", "default", {"ground_profile": False}),
     ("default, missing depth counts as ground (evidence 0)", "default", {"missing_depth_evidence": 0.0}),

@@ -2,6 +2,7 @@
 and mounting, against the exact labels.
 
     python benchmarks/cameras.py [--n 20] [--seed 3] [--workers 2] [--cameras d415 d435 ...] [--mounts ...]
+                                 [--boundaries] [--markings] [--flat] [--set FIELD=VALUE ...]
 
 For every camera preset and mounting range (wheelchair 0.3-0.5 m at 0-15 deg,
 robot 0.2-0.3 m at 0-15 deg, cart 0.8-1.5 m at 15-40 deg, and the wheelchair
@@ -36,6 +37,7 @@ from drivable.cameras import CAMERAS  # noqa: E402
 from drivable.geometry import default_geometry  # noqa: E402
 from drivable.labelling import LabelJob, label_dataset  # noqa: E402
 from drivable.metrics import evaluate_folders  # noqa: E402
+from drivable.sslg import params_for_mode  # noqa: E402
 from drivable.synth import SynthConfig, generate_dataset  # noqa: E402
 from drivable.synth.scene import ranges_for  # noqa: E402
 
@@ -49,16 +51,17 @@ MOUNTINGS = {
 
 
 def run(camera_name: str, mounting: str, n: int, seed: int, workers: int, root: Path, boundaries: bool = False,
-        flat: bool = False) -> dict:
+        flat: bool = False, markings: bool = False, params: dict | None = None) -> dict:
     camera = CAMERAS[camera_name]
     mount, roll = MOUNTINGS[mounting]
-    ranges = replace(ranges_for(camera, mount, roll_deg=roll), boundary_features=boundaries)
+    ranges = replace(ranges_for(camera, mount, roll_deg=roll), boundary_features=boundaries, ground_markings=markings)
     if flat:  # a plane: no undulation, no change of slope
         ranges = replace(ranges, undulation_m=(0.0, 0.0), slope_deg=(0.0, 0.0))
     data, labels = root / f"{camera_name}-{mounting}", root / f"{camera_name}-{mounting}-labels"
     generate_dataset(data, n, seed, workers, SynthConfig(camera=camera, ranges=ranges), progress=False)
     t0 = time.perf_counter()
-    outcomes = label_dataset(data, LabelJob(labels, "default", camera=camera, geometry=default_geometry(camera)), workers, progress=False)
+    job = LabelJob(labels, "default", params=params_for_mode("default", **(params or {})), camera=camera, geometry=default_geometry(camera))
+    outcomes = label_dataset(data, job, workers, progress=False)
     seconds = time.perf_counter() - t0
     scores = evaluate_folders(labels, data).pooled
     dh, dp, dp_view, methods = [], [], [], {}
@@ -75,6 +78,16 @@ def run(camera_name: str, mounting: str, n: int, seed: int, workers: int, root: 
     return {"scores": scores, "dh": dh, "dp": dp, "dp_view": dp_view, "methods": methods, "n": n, "ms": 1000 * seconds / n * workers}
 
 
+def _value(text: str) -> object:
+    """A ``--set`` value: true/false, a number, or the text itself."""
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    try:
+        return float(text) if any(c in text for c in ".e") else int(text)
+    except ValueError:
+        return text
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=20)
@@ -85,9 +98,14 @@ def main() -> None:
     ap.add_argument("--keep", type=Path, default=None, help="keep the frames and labels here")
     ap.add_argument("--boundaries", action="store_true", help="scenes with hedges, bushes, skirting boards, door frames, glossy floors")
     ap.add_argument("--flat", action="store_true", help="a flat ground (no undulation, no change of slope): the pose is exact")
+    ap.add_argument("--markings", action="store_true", help="scenes with lane lines, tactile paving strips, crossing bands painted on the walkway")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="default mode with these parameters changed (e.g. ground_markings=false), to measure a choice")
     args = ap.parse_args()
     cv2.setNumThreads(1)
+    params = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
     extra = (", with boundary features" if args.boundaries else "") + (", flat ground" if args.flat else "")
+    extra += (", with markings" if args.markings else "") + "".join(f", {k}={v}" for k, v in params.items())
     print(f"{args.n} synthetic frames per row (seed {args.seed}{extra}); default mode against the exact labels\n")
     print("| camera | mounting | mIoU | anomaly IoU | ground found | by 3-D fit | height error cm (mean / max) | pitch error deg (mean / max) "
           "| pitch error to the ground in view (mean / max) | ms/frame |")
@@ -98,7 +116,7 @@ def main() -> None:
             for mounting in args.mounts:
                 if mounting == "gmrpd" and cam != "d415":
                     continue
-                r = run(cam, mounting, args.n, args.seed, args.workers, root, args.boundaries, args.flat)
+                r = run(cam, mounting, args.n, args.seed, args.workers, root, args.boundaries, args.flat, args.markings, params)
                 s = r["scores"]
                 found = len(r["dh"]) / r["n"]
                 fit3d = r["methods"].get("plane-fit-3d", 0) / r["n"]

@@ -302,6 +302,8 @@ def _parser_synth_demo(sub) -> None:
     g.add_argument("--roll", type=float, nargs=2, default=None, metavar=("LO", "HI"), help="roll range in degrees")
     g.add_argument("--boundaries", action="store_true",
                    help="add hedges, bushes, skirting boards, door frames and glossy floors (what bounds a walkway)")
+    g.add_argument("--markings", action="store_true",
+                   help="add paint on the walkway: lane lines, tactile paving strips, crossing bands (drivable, no anomaly)")
     g = p.add_argument_group("sequences (a camera driving through one scene, with exact labels and poses)")
     g.add_argument("--sequence", action="store_true", help="render --n frames of one drive instead of --n scenes")
     motion = Motion()
@@ -539,8 +541,8 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     _at_least_one(n=args.n, workers=args.workers)
     choice = resolve_camera(None, camera_arg=args.camera)
     ranges = ranges_for(choice.camera, args.mount, height_m=_pair(args.height), pitch_deg=_pair(args.pitch), roll_deg=_pair(args.roll))
-    if args.boundaries:
-        ranges = replace(ranges, boundary_features=True)
+    if args.boundaries or args.markings:
+        ranges = replace(ranges, boundary_features=args.boundaries, ground_markings=args.markings)
     config = SynthConfig(camera=choice.camera, geometry=choice.geometry, ranges=ranges, render_scale=args.render_scale)
     print(f"camera: {choice.camera.name} ({choice.source}), {choice.camera.width}x{choice.camera.height}; "
           f"height {ranges.height_m[0]}-{ranges.height_m[1]} m, pitch {ranges.pitch_deg[0]}-{ranges.pitch_deg[1]} deg, "

@@ -16,7 +16,9 @@ module             stage
 ``drivable_area``  V: the drivable area M_D
 ``depth_anomaly``  VI: holes -> depth anomaly map D_f
 ``rgb_anomaly``    I-II: Algorithm 1 -> RGB anomaly map R_f
+``boundaries``     VI (default mode): raised structures that bound the drivable area
 ``fusion``         VII: Eq. 7 and Algorithm 2
+``markings``       VII (default mode): flat markings on the ground are no anomalies
 ``anomalies``      a record per anomaly: size, distance, height, class
 ``pipeline``       wires the stages: :func:`generate_label`
 ``tracking``       over time: a stream's ground, held and blended

@@ -166,13 +166,15 @@ def ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarray
 
 
 def footprint_lengths(components: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane,
-                      camera: CameraModel, geometry: FrameGeometry, which: np.ndarray, pixel_step: int = 1) -> np.ndarray:
+                      camera: CameraModel, geometry: FrameGeometry, which: np.ndarray, pixel_step: int = 1,
+                      origin: tuple[int, int] = (0, 0)) -> np.ndarray:
     """The length (mm) of the footprint on the ground of every labelled component
     that ``which`` selects (0 for the others): how far apart its ends are, its
     pixels' points (:func:`ground_coordinates`) on the ground plane.  ``components``
     and ``stats`` as :func:`~drivable.masks.components_with_stats` gives them, on a
     map of every ``pixel_step``-th processing pixel (a pooled map), with the
-    disparities ``disparity`` of that map; only the box around the selected
+    disparities ``disparity`` of that map, whose pixel (0, 0) is pixel ``origin`` of
+    the whole map (a crop around the components); only the box around the selected
     components is read.
 
     Examples
@@ -199,7 +201,8 @@ def footprint_lengths(components: np.ndarray, n: int, stats: np.ndarray, dispari
     at = np.flatnonzero(which[comp])
     labels = comp.ravel()[at].astype(np.intp)
     rows, cols = np.divmod(at, comp.shape[1])
-    a, b = ground_coordinates(disparity.ravel()[at], (rows + r0) * pixel_step, (cols + c0) * pixel_step, plane, camera, geometry)
+    rows, cols = (rows + r0 + origin[0]) * pixel_step, (cols + c0 + origin[1]) * pixel_step
+    a, b = ground_coordinates(disparity.ravel()[at], rows, cols, plane, camera, geometry)
     order = np.argsort(labels, kind="stable")
     labels, a, b = labels[order], a[order], b[order]
     starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])  # one run per component

@@ -133,6 +133,10 @@ class SSLGParams:
     """Default mode: raised structures longer than 2 m on the ground (walls,
     hedges, kerbs, railings) bound the drivable area and are unknown, with every
     anomaly that touches them (:mod:`~drivable.sslg.boundaries`)."""
+    ground_markings: bool = False
+    """Default mode: what colour alone makes an anomaly but the depth measures flat
+    on the ground over more than 2 m (lane and crossing lines, tactile paving,
+    long shadows) is a marking, not an anomaly (:mod:`~drivable.sslg.markings`)."""
     anomaly_to_contact: bool = False
     """Default mode: an anomaly reaches down to where it meets the ground
     (:func:`~drivable.sslg.fusion.extend_to_ground_contact`): the part of an
@@ -201,6 +205,7 @@ DEFAULT = replace(
     hole_contact=0.25,
     ground_fallback=True,
     boundaries=True,
+    ground_markings=True,
     plane_refine_mm=50.0,
     ground_profile=True,
     anomaly_to_contact=True,

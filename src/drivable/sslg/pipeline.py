@@ -27,6 +27,7 @@ from .ground import (
     FIT_STRIDE, PROFILE_MIN_PIXELS, GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
     trusted_min_disparity,
 )
+from .markings import drop_ground_markings
 from .lines import LineReading, VDisparityLine, dominant_line_reference, read_lines_paper
 from .params import DEFAULT, SSLGParams
 from .prepare import PreparedFrame, prepare_frame
@@ -69,6 +70,10 @@ class SSLGResult:
     """Default mode: the ground's disparity under every pixel (the plane's, bent by the ground profile)."""
     boundary: np.ndarray | None = None
     """Default mode: the raised structures that bound the drivable area."""
+    height_min_disparity: float | None = None
+    """Default mode: the smallest disparity at which heights are trusted (the
+    camera's depth range, or nearer where a high camera's height error reaches a
+    third of the anomaly height)."""
     camera_pose: dict[str, float] = field(default_factory=dict)
     ground_method: str | None = None
     """How the ground was found: ``v-disparity`` (the line of Eq. 5), ``plane-fit-3d``
@@ -224,6 +229,7 @@ def _drivable_by_plane(
         result.fail("the fitted ground plane is degenerate; labelled all unknown")
         return
     d_depth, d_min = d_min, max(d_min, _height_noise_disparity(params, camera_real, camera, cam_h))  # (depth; heights)
+    result.height_min_disparity = d_min
     lift = _ground_profile_lift(frame.disparity, plane, camera.fb, d_min, cam_h) if params.ground_profile else None
     ground_disp, height = ground_and_height(frame.disparity, (plane.a, plane.b, plane.c), cam_h, lift, PROFILE_LUT_STEP)
     result.height_mm, result.ground_disparity = height, ground_disp
@@ -306,11 +312,24 @@ def _fusion(result: SSLGResult, params: SSLGParams) -> np.ndarray:
         seed=params.anomaly_seed,
     )
     if result.boundary is not None:
-        kept = drop_boundary_anomalies(anomaly, result.boundary)
-        dropped = anomaly & ~kept
-        result.label[dropped] = np.where(result.drivable_label[dropped], DRIVABLE, UNKNOWN)
-        anomaly = kept
+        anomaly = _unmarked(result, anomaly, drop_boundary_anomalies(anomaly, result.boundary))
     return anomaly
+
+
+def _unmarked(result: SSLGResult, anomaly: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """``kept`` of the ``anomaly`` mask; the pixels dropped from it labelled as
+    Algorithm 2 labels what is no anomaly (drivable where M_D, else unknown)."""
+    dropped = anomaly & ~kept
+    result.label[dropped] = np.where(result.drivable_label[dropped], DRIVABLE, UNKNOWN)
+    return kept
+
+
+def _without_markings(result: SSLGResult, anomaly: np.ndarray, params: SSLGParams, view: CameraModel,
+                      geometry: FrameGeometry) -> np.ndarray:
+    """The anomaly mask without the markings on the ground (:mod:`~drivable.sslg.markings`)."""
+    kept = drop_ground_markings(anomaly, result.height_mm, result.frame.disparity, result.plane, view, geometry,
+                                min_disparity=result.height_min_disparity or 0.0, anomaly_height_mm=params.anomaly_height_mm)
+    return anomaly if kept is anomaly else _unmarked(result, anomaly, kept)
 
 
 def _to_ground_contact(result: SSLGResult, anomaly: np.ndarray, params: SSLGParams, camera: CameraModel, view: CameraModel,
@@ -423,6 +442,8 @@ def generate_label_prepared(
     _rgb_anomaly(result, params)
     timer.lap("rgb")
     anomaly = _fusion(result, params)
+    if params.ground_markings and result.height_mm is not None:
+        anomaly = _without_markings(result, anomaly, params, view, geometry)
     if params.anomaly_to_contact and result.ground_disparity is not None:
         anomaly = _to_ground_contact(result, anomaly, params, camera, view, geometry)
     timer.lap("fusion")

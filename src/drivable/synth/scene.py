@@ -18,7 +18,7 @@ from ..labels import ANOMALY_HEIGHT_MM
 from .objects import ANOMALY_COLOURS, LARGE_KINDS, SMALL_KINDS, SceneObject, make_object
 from .textures import GROUND_KINDS
 
-__all__ = ["Side", "Far", "Light", "Scene", "SceneRanges", "MOUNTS", "ranges_for", "sample_scene"]
+__all__ = ["Side", "Far", "Light", "Marking", "Scene", "SceneRanges", "MOUNTS", "ranges_for", "sample_scene"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,24 @@ class Light:
 
 
 @dataclass(frozen=True)
+class Marking:
+    """Paint on the walkway (flat: drivable).  ``line``: a band ``width`` metres wide
+    along the walkway at ``x`` metres right of the camera's axis, dashed where
+    ``dash`` > 0 (``dash`` metres painted, ``gap`` not, from ``z``), a lane line or a tactile
+    paving strip; ``crossing``: ``count`` bands ``width`` deep across the walkway,
+    one every ``gap`` metres from ``z`` metres ahead."""
+
+    kind: str  # line | crossing
+    width: float
+    colour: tuple[float, float, float]
+    x: float = 0.0
+    z: float = 0.0
+    dash: float = 0.0
+    gap: float = 0.0
+    count: int = 0
+
+
+@dataclass(frozen=True)
 class Scene:
     seed: int
     pose: CameraPose
@@ -80,6 +98,8 @@ class Scene:
     sensor_seed: int = 0
     glossy_floor: bool = False
     """The floor mirrors the walls: its depth shows their reflection, below the floor."""
+    markings: tuple[Marking, ...] = ()
+    """Paint on the walkway (``SceneRanges.ground_markings``)."""
     travel_m: float = 0.0
     """How far the camera has driven along the walkway since the scene was laid out
     (a sequence's frames: :func:`~drivable.synth.sequence.scene_at`); what repeats
@@ -96,6 +116,7 @@ class Scene:
             "far": asdict(self.far),
             "light": asdict(self.light),
             "label_range_m": self.label_range_m,
+            "markings": [asdict(m) for m in self.markings],
             "travel_m": round(self.travel_m, 4),
             "objects": [
                 {
@@ -143,6 +164,10 @@ class SceneRanges:
     """Scenes with the boundaries GMRPD-like frames have and an anomaly detector
     must not take for anomalies: hedges and bushes along the sides, skirting
     boards and door frames on walls, glossy indoor floors that mirror the walls.
+    Drawn from a random stream of their own, so the other scenes stay as they are."""
+    ground_markings: bool = False
+    """Scenes with paint on the walkway, which is drivable and no anomaly: lane lines
+    (white or yellow, whole or dashed), tactile paving strips, crossing bands.
     Drawn from a random stream of their own, so the other scenes stay as they are."""
     max_bearing_rad: float = 0.29
     """Objects stand within this bearing of the optical axis (and always inside
@@ -252,6 +277,29 @@ def _boundary_features(seed: int, left: Side, right: Side, ground_kind: str) -> 
         sides.append(side)
     glossy = ground_kind in ("indoor", "tiles") and rng.random() < 0.7
     return sides[0], sides[1], glossy
+
+
+MARKING_COLOURS = {"white": (0.88, 0.88, 0.85), "yellow": (0.85, 0.68, 0.12)}
+
+
+def _ground_markings(seed: int, left: Side, right: Side) -> tuple[Marking, ...]:
+    """One or two markings on the walkway between its sides (see
+    ``SceneRanges.ground_markings``), from the scene seed's third stream."""
+    rng = np.random.default_rng([seed, 11])
+    lo, hi = -min(left.distance, 3.0) + 0.3, min(right.distance, 3.0) - 0.3
+    out = []
+    for _ in range(1 + int(rng.random() < 0.4)):
+        kind = _pick(rng, ["line", "line", "tactile", "crossing"])
+        if kind == "crossing":
+            out.append(Marking("crossing", _u(rng, (0.3, 0.5)), MARKING_COLOURS["white"], z=_u(rng, (1.2, 3.5)),
+                               gap=_u(rng, (0.8, 1.2)), count=int(rng.integers(2, 5))))
+        elif kind == "tactile":
+            out.append(Marking("line", _u(rng, (0.3, 0.4)), MARKING_COLOURS["yellow"], x=_u(rng, (lo, hi))))
+        else:
+            dashed = rng.random() < 0.5
+            out.append(Marking("line", _u(rng, (0.08, 0.15)), MARKING_COLOURS[_pick(rng, ["white", "yellow"])], x=_u(rng, (lo, hi)),
+                               dash=_u(rng, (1.0, 3.0)) if dashed else 0.0, gap=_u(rng, (1.0, 3.0)) if dashed else 0.0))
+    return tuple(out)
 
 
 def _sample_ground(rng: np.random.Generator) -> tuple[str, tuple[float, float, float], dict]:
@@ -429,4 +477,5 @@ def sample_scene(
         label_range_m=label_range,
         sensor_seed=int(rng.integers(2**31)),
         glossy_floor=glossy,
+        markings=_ground_markings(seed, left, right) if ranges.ground_markings else (),
     )

@@ -27,6 +27,7 @@ def _albedo_and_incidence(scene: Scene, surf: np.ndarray, p: np.ndarray, L: np.n
     if sel.any():
         tex = ground_albedo(scene.ground_kind, px, pz, np.asarray(scene.ground_colour, np.float32), scene.ground_params)
         albedo[sel] = tex[sel]
+        _paint_markings(scene, sel, px, pz, albedo)
     for code in (GRASS, ROAD):
         sel = surf == code
         if not sel.any():
@@ -62,6 +63,23 @@ def _albedo_and_incidence(scene: Scene, surf: np.ndarray, p: np.ndarray, L: np.n
         albedo[sel] = _far_albedo(scene, px, h - py, sel)
         ndotl[sel] = np.clip(-L[2], 0, None)
     return albedo, ndotl
+
+
+def _paint_markings(scene: Scene, ground: np.ndarray, px: np.ndarray, pz: np.ndarray, albedo: np.ndarray) -> None:
+    """The scene's markings painted on the walkway (in place), worn a little."""
+    for k, m in enumerate(scene.markings):
+        if m.kind == "crossing":
+            along = pz - np.float32(m.z)
+            paint = (along >= 0) & (along < m.count * m.gap) & (np.mod(along, m.gap) < m.width)
+            paint &= (px > -scene.left.distance) & (px < scene.right.distance)
+        else:
+            paint = np.abs(px - np.float32(m.x)) < m.width / 2
+            if m.dash > 0:
+                paint &= np.mod(pz - np.float32(m.z), m.dash + m.gap) < m.dash
+        paint &= ground
+        if paint.any():
+            wear = 1 + 0.06 * sample_noise(px[paint], pz[paint], 0.3, 53 + k)
+            albedo[paint] = np.clip(np.asarray(m.colour, np.float32) * wear[:, None], 0, 1)
 
 
 def _wall_details(scene: Scene, surf: np.ndarray, p: np.ndarray, albedo: np.ndarray) -> None:
