@@ -24,7 +24,7 @@ from ..kernels import alike_components, label_lookup
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, components_with_stats, touching_counts
 from .boundaries import DEPTH_STEP, MAX_OBJECT_FOOTPRINT_MM
-from .ground import GroundPlane, ground_coordinates
+from .ground import GroundPlane, footprint_lengths, ground_coordinates
 
 __all__ = ["FLAT_HEIGHT_SHARE", "MIN_FLAT_SHARE", "MIN_LINE_LENGTH_MM", "LINE_ASPECT", "MIN_MARKING_PIXELS", "MAX_REMNANT_PIXELS", "drop_ground_markings"]
 
@@ -54,13 +54,17 @@ def _bar_sizes(comp: np.ndarray, n: int, disparity: np.ndarray, plane: GroundPla
                geometry: FrameGeometry, which: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """Length and width (mm) on the ground of the labelled regions ``which`` selects
     (0 for the others), as a uniform bar's: ``sqrt(12 lambda)`` of the two principal
-    variances of their pixels' points on the ground plane."""
+    variances of their pixels' points on the ground plane, each pixel weighted by
+    the ground it covers (``Z^3``: ``Z^2`` for its solid angle, ``Z`` for the
+    grazing view), so that a line's near end does not outweigh its far one."""
     at = np.flatnonzero(which[comp])
     labels = comp.ravel()[at]
     rows, cols = np.divmod(at, comp.shape[1])
-    a, b = ground_coordinates(disparity.ravel()[at], rows + origin[0], cols + origin[1], plane, camera, geometry)
-    count = np.maximum(np.bincount(labels, minlength=n), 1)
-    moments = [np.bincount(labels, weights=w, minlength=n) / count for w in (a, b, a * a, b * b, a * b)]
+    d = disparity.ravel()[at]
+    a, b = ground_coordinates(d, rows + origin[0], cols + origin[1], plane, camera, geometry)
+    area = (np.float64(d.max()) / d) ** 3  # (a pixel's area on the ground grows as Z^3: far pixels count as much ground as near)
+    total = np.maximum(np.bincount(labels, weights=area, minlength=n), 1e-12)
+    moments = [np.bincount(labels, weights=area * w, minlength=n) / total for w in (a, b, a * a, b * b, a * b)]
     ma, mb, saa, sbb, sab = moments
     vaa, vbb, vab = saa - ma * ma, sbb - mb * mb, sab - ma * mb
     half_trace, det = (vaa + vbb) / 2, vaa * vbb - vab * vab
@@ -84,9 +88,9 @@ def drop_ground_markings(
     """The anomaly mask without the markings on the ground: its 8-connected
     regions (neighbours of alike depth, as the boundaries' structures join:
     the ground seen past an object's edge is apart) of pixels measured flat (``|height| < FLAT_HEIGHT_SHARE *
-    anomaly_height_mm``, disparity at least ``min_disparity``) whose length on
-    the ground (as a bar's: :func:`_bar_sizes`) is longer than ``max_footprint_mm``,
-    or that are lines (``MIN_LINE_LENGTH_MM``, ``LINE_ASPECT``), and that are ``MIN_FLAT_SHARE`` of their anomaly's
+    anomaly_height_mm``, disparity at least ``min_disparity``) whose footprint on
+    the ground (:func:`~drivable.sslg.ground.footprint_lengths`) is longer than
+    ``max_footprint_mm``, or that are lines (as bars: :func:`_bar_sizes`) (``MIN_LINE_LENGTH_MM``, ``LINE_ASPECT``), and that are ``MIN_FLAT_SHARE`` of their anomaly's
     measured pixels, and the pieces under ``MAX_REMNANT_PIXELS`` they leave.
     An object standing on a marking keeps what rises above the flat band.
 
@@ -117,11 +121,11 @@ def drop_ground_markings(
     found = _flat_regions(anomaly[roi], disparity[roi], height_mm[roi], min_disparity, anomaly_height_mm)
     if found is None:
         return anomaly
-    n, comp, sized, box = found
-    origin = (roi[0].start + box[0].start, roi[1].start + box[1].start)
-    length, width = _bar_sizes(comp, n, disparity[roi][box], plane, camera, geometry, sized, origin)
+    n, comp, stats, sized, box = found
+    origin, d = (roi[0].start + box[0].start, roi[1].start + box[1].start), disparity[roi][box]
+    length, width = _bar_sizes(comp, n, d, plane, camera, geometry, sized, origin)
     line = (length >= MIN_LINE_LENGTH_MM) & (length >= LINE_ASPECT * width)
-    marking = sized & (line | (length > max_footprint_mm))
+    marking = sized & (line | (footprint_lengths(comp, n, stats, d, plane, camera, geometry, sized, origin=origin) > max_footprint_mm))
     if not marking.any():
         return anomaly
     gone = np.zeros(anomaly[roi].shape, bool)
@@ -142,9 +146,9 @@ def _without_remnants(a: np.ndarray, gone: np.ndarray) -> np.ndarray:
 
 
 def _flat_regions(a: np.ndarray, d: np.ndarray, h: np.ndarray, min_disparity: float, anomaly_height_mm: float
-                  ) -> tuple[int, np.ndarray, np.ndarray, tuple[slice, slice]] | None:
+                  ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, tuple[slice, slice]] | None:
     """The flat regions of the anomalies ``a`` (disparities ``d``, heights ``h``) that
-    may be markings: ``(n, labels, which, box)``, labels of alike-depth regions on
+    may be markings: ``(n, labels, stats, which, box)``, labels (and their statistics) of alike-depth regions on
     the ``box`` (of ``a``) around the flat pixels of anomalies that are mostly flat,
     ``which`` those of ``MIN_MARKING_PIXELS`` or more; None where there are none."""
     with np.errstate(invalid="ignore"):  # (NaN: no depth, neither measured nor flat)
@@ -163,4 +167,4 @@ def _flat_regions(a: np.ndarray, d: np.ndarray, h: np.ndarray, min_disparity: fl
     owner[comp[flat]] = whole[flat]  # (each flat region lies in one anomaly)
     sized = (stats[:, 4] >= MIN_MARKING_PIXELS) & mostly_flat[owner]
     sized[0] = False
-    return (n, comp, sized, box) if sized.any() else None
+    return (n, comp, stats, sized, box) if sized.any() else None
