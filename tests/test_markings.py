@@ -54,6 +54,8 @@ def test_painted_lines_are_drivable_not_anomalies(painted_walkway):
     assert (before[lines] == ANOMALY).sum() > 300  # (colour alone made the strip an anomaly)
     assert (after[lines] == ANOMALY).sum() < 0.05 * (before[lines] == ANOMALY).sum()
     assert np.mean(after[lines] == DRIVABLE) > 0.97
+    result = generate_label(frame["rgb"], frame["depth_mm"], params_for_mode("default"))
+    assert result.markings[lines].sum() >= 0.95 * (before[lines] == ANOMALY).sum()  # (kept for figures and debugging)
 
 
 def test_what_stands_on_a_marking_and_a_compact_patch_stay(painted_walkway):

@@ -34,6 +34,7 @@ __all__ = [
     "height_above_ground",
     "ground_coordinates",
     "footprint_lengths",
+    "ground_points",
     "trusted_min_disparity",
     "ground_profile",
 ]
@@ -194,22 +195,34 @@ def footprint_lengths(components: np.ndarray, n: int, stats: np.ndarray, dispari
     out = np.zeros(n)
     if not which.any():
         return out
+    labels, starts, a, b, _ = ground_points(components, stats, disparity, plane, camera, geometry, which, pixel_step, origin)
+    extent_a = np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts)
+    extent_b = np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts)
+    out[labels[starts]] = np.hypot(extent_a, extent_b)
+    return out
+
+
+def ground_points(components: np.ndarray, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane, camera: CameraModel,
+                  geometry: FrameGeometry, which: np.ndarray, pixel_step: int = 1, origin: tuple[int, int] = (0, 0)
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The points on the ground plane (:func:`ground_coordinates`) of the pixels of the
+    components ``which`` selects (at least one), as :func:`footprint_lengths` takes
+    them, grouped by component: ``(labels, starts, a, b, d)``, the pixels' labels in
+    increasing order, where each component's run starts, the two coordinates (mm)
+    and the pixels' disparities."""
     box = stats[which]
     r0, c0 = int(box[:, 1].min()), int(box[:, 0].min())
     r1, c1 = int((box[:, 1] + box[:, 3]).max()), int((box[:, 0] + box[:, 2]).max())
     comp, disparity = components[r0:r1, c0:c1], disparity[r0:r1, c0:c1]
     at = np.flatnonzero(which[comp])
     labels = comp.ravel()[at].astype(np.intp)
+    order = np.argsort(labels, kind="stable")
+    at, labels = at[order], labels[order]
     rows, cols = np.divmod(at, comp.shape[1])
     rows, cols = (rows + r0 + origin[0]) * pixel_step, (cols + c0 + origin[1]) * pixel_step
-    a, b = ground_coordinates(disparity.ravel()[at], rows, cols, plane, camera, geometry)
-    order = np.argsort(labels, kind="stable")
-    labels, a, b = labels[order], a[order], b[order]
-    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])  # one run per component
-    extent_a = np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts)
-    extent_b = np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts)
-    out[labels[starts]] = np.hypot(extent_a, extent_b)
-    return out
+    d = disparity.ravel()[at]
+    a, b = ground_coordinates(d, rows, cols, plane, camera, geometry)
+    return labels, np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]]), a, b, d
 
 
 PROFILE_BIN_MM = 200.0

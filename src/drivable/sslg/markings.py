@@ -17,6 +17,7 @@ out.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from ..geometry import CameraModel, FrameGeometry
@@ -24,7 +25,7 @@ from ..kernels import alike_components, label_lookup
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, components_with_stats, touching_counts
 from .boundaries import DEPTH_STEP, MAX_OBJECT_FOOTPRINT_MM
-from .ground import GroundPlane, footprint_lengths, ground_coordinates
+from .ground import GroundPlane, ground_points
 
 __all__ = ["FLAT_HEIGHT_SHARE", "MIN_FLAT_SHARE", "MIN_LINE_LENGTH_MM", "LINE_ASPECT", "MIN_MARKING_PIXELS", "MAX_REMNANT_PIXELS", "drop_ground_markings"]
 
@@ -50,27 +51,28 @@ MAX_REMNANT_PIXELS = 30
 them above the flat band), in pieces smaller than this, goes with it."""
 
 
-def _bar_sizes(comp: np.ndarray, n: int, disparity: np.ndarray, plane: GroundPlane, camera: CameraModel,
-               geometry: FrameGeometry, which: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Length and width (mm) on the ground of the labelled regions ``which`` selects
-    (0 for the others), as a uniform bar's: ``sqrt(12 lambda)`` of the two principal
-    variances of their pixels' points on the ground plane, each pixel weighted by
-    the ground it covers (``Z^3``: ``Z^2`` for its solid angle, ``Z`` for the
-    grazing view), so that a line's near end does not outweigh its far one."""
-    at = np.flatnonzero(which[comp])
-    labels = comp.ravel()[at]
-    rows, cols = np.divmod(at, comp.shape[1])
-    d = disparity.ravel()[at]
-    a, b = ground_coordinates(d, rows + origin[0], cols + origin[1], plane, camera, geometry)
+def _shapes(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane, camera: CameraModel,
+            geometry: FrameGeometry, which: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Footprint, length and width (mm) on the ground of the labelled regions ``which``
+    selects (0 for the others): the footprint as the boundaries measure it (how far
+    apart its ends are: :func:`~drivable.sslg.ground.footprint_lengths`), length and
+    width as a uniform bar's, ``sqrt(12 lambda)`` of the two principal variances of
+    its pixels' points on the ground plane, each pixel weighted by the ground it
+    covers (``Z^3``: ``Z^2`` for its solid angle, ``Z`` for the grazing view), so that
+    a line's near end does not outweigh its far one."""
+    labels, starts, a, b, d = ground_points(comp, stats, disparity, plane, camera, geometry, which, origin=origin)
+    footprint, length, width = np.zeros(n), np.zeros(n), np.zeros(n)
+    k = labels[starts]
+    footprint[k] = np.hypot(np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts),
+                            np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts))
     area = (np.float64(d.max()) / d) ** 3  # (a pixel's area on the ground grows as Z^3: far pixels count as much ground as near)
-    total = np.maximum(np.bincount(labels, weights=area, minlength=n), 1e-12)
-    moments = [np.bincount(labels, weights=area * w, minlength=n) / total for w in (a, b, a * a, b * b, a * b)]
-    ma, mb, saa, sbb, sab = moments
+    total = np.add.reduceat(area, starts)
+    ma, mb, saa, sbb, sab = (np.add.reduceat(area * w, starts) / total for w in (a, b, a * a, b * b, a * b))
     vaa, vbb, vab = saa - ma * ma, sbb - mb * mb, sab - ma * mb
     half_trace, det = (vaa + vbb) / 2, vaa * vbb - vab * vab
     spread = np.sqrt(np.maximum(half_trace * half_trace - det, 0.0))
-    major, minor = np.maximum(half_trace + spread, 0.0), np.maximum(half_trace - spread, 0.0)
-    return np.where(which, np.sqrt(12 * major), 0.0), np.where(which, np.sqrt(12 * minor), 0.0)
+    length[k], width[k] = np.sqrt(12 * np.maximum(half_trace + spread, 0.0)), np.sqrt(12 * np.maximum(half_trace - spread, 0.0))
+    return footprint, length, width
 
 
 def drop_ground_markings(
@@ -90,7 +92,8 @@ def drop_ground_markings(
     the ground seen past an object's edge is apart) of pixels measured flat (``|height| < FLAT_HEIGHT_SHARE *
     anomaly_height_mm``, disparity at least ``min_disparity``) whose footprint on
     the ground (:func:`~drivable.sslg.ground.footprint_lengths`) is longer than
-    ``max_footprint_mm``, or that are lines (as bars: :func:`_bar_sizes`) (``MIN_LINE_LENGTH_MM``, ``LINE_ASPECT``), and that are ``MIN_FLAT_SHARE`` of their anomaly's
+    ``max_footprint_mm``, or that are lines (``MIN_LINE_LENGTH_MM``, ``LINE_ASPECT``:
+    :func:`_shapes`), and that are ``MIN_FLAT_SHARE`` of their anomaly's
     measured pixels, and the pieces under ``MAX_REMNANT_PIXELS`` they leave.
     An object standing on a marking keeps what rises above the flat band.
 
@@ -123,9 +126,8 @@ def drop_ground_markings(
         return anomaly
     n, comp, stats, sized, box = found
     origin, d = (roi[0].start + box[0].start, roi[1].start + box[1].start), disparity[roi][box]
-    length, width = _bar_sizes(comp, n, d, plane, camera, geometry, sized, origin)
-    line = (length >= MIN_LINE_LENGTH_MM) & (length >= LINE_ASPECT * width)
-    marking = sized & (line | (footprint_lengths(comp, n, stats, d, plane, camera, geometry, sized, origin=origin) > max_footprint_mm))
+    footprint, length, width = _shapes(comp, n, stats, d, plane, camera, geometry, sized, origin)
+    marking = sized & ((footprint > max_footprint_mm) | ((length >= MIN_LINE_LENGTH_MM) & (length >= LINE_ASPECT * width)))
     if not marking.any():
         return anomaly
     gone = np.zeros(anomaly[roi].shape, bool)
@@ -151,10 +153,11 @@ def _flat_regions(a: np.ndarray, d: np.ndarray, h: np.ndarray, min_disparity: fl
     may be markings: ``(n, labels, stats, which, box)``, labels (and their statistics) of alike-depth regions on
     the ``box`` (of ``a``) around the flat pixels of anomalies that are mostly flat,
     ``which`` those of ``MIN_MARKING_PIXELS`` or more; None where there are none."""
-    with np.errstate(invalid="ignore"):  # (NaN: no depth, neither measured nor flat)
-        measured = a & np.isfinite(h) & (d >= min_disparity) & (d > 0)
-        flat = measured & (np.abs(h) < FLAT_HEIGHT_SHARE * anomaly_height_mm)
-    n_whole, whole, _ = components_with_stats(a)
+    band = FLAT_HEIGHT_SHARE * anomaly_height_mm
+    with np.errstate(invalid="ignore"):  # (NaN disparity and height: no depth, neither measured nor flat)
+        measured = a & (d >= max(min_disparity, np.finfo(np.float32).tiny))
+        flat = measured & (h < band) & (h > -band)
+    n_whole, whole = cv2.connectedComponents(a.view(np.uint8), connectivity=8)  # (no statistics: half the time)
     flat_count = np.bincount(whole[flat], minlength=n_whole)
     mostly_flat = (flat_count >= MIN_MARKING_PIXELS) & (flat_count >= MIN_FLAT_SHARE * np.bincount(whole[measured], minlength=n_whole))
     mostly_flat[0] = False

@@ -70,6 +70,9 @@ class SSLGResult:
     """Default mode: the ground's disparity under every pixel (the plane's, bent by the ground profile)."""
     boundary: np.ndarray | None = None
     """Default mode: the raised structures that bound the drivable area."""
+    markings: np.ndarray | None = None
+    """Default mode: the pixels that colour made anomalies and that were dropped as
+    markings on the ground (:mod:`~drivable.sslg.markings`)."""
     height_min_disparity: float | None = None
     """Default mode: the smallest disparity at which heights are trusted (the
     camera's depth range, or nearer where a high camera's height error reaches a
@@ -329,6 +332,7 @@ def _without_markings(result: SSLGResult, anomaly: np.ndarray, params: SSLGParam
     """The anomaly mask without the markings on the ground (:mod:`~drivable.sslg.markings`)."""
     kept = drop_ground_markings(anomaly, result.height_mm, result.frame.disparity, result.plane, view, geometry,
                                 min_disparity=result.height_min_disparity or 0.0, anomaly_height_mm=params.anomaly_height_mm)
+    result.markings = anomaly & ~kept
     return anomaly if kept is anomaly else _unmarked(result, anomaly, kept)
 
 
