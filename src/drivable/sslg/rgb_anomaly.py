@@ -91,11 +91,8 @@ def rgb_anomaly_original(
         m = surround.astype(np.float32)
         if downsample > 1:
             m = cv2.resize(m, size, interpolation=cv2.INTER_AREA)
-        both = np.empty(m.shape + (4,), np.float32)  # (colour and weight in one 4-channel blur: each channel's sums as apart)
-        np.multiply(src, m[..., None], out=both[..., :3])
-        both[..., 3] = m
-        both = _blur(both, s, ksize)
-        blurred = both[..., :3] / np.maximum(both[..., 3], MIN_SURROUND_WEIGHT)[..., None]
+        weight = _blur(m, s, ksize)
+        blurred = _blur(src * m[..., None], s, ksize) / np.maximum(weight, MIN_SURROUND_WEIGHT)[..., None]
     else:
         blurred = _blur(src, s, ksize)
     if downsample > 1:
