@@ -35,6 +35,7 @@ __all__ = [
     "ground_coordinates",
     "footprint_lengths",
     "ground_points",
+    "run_extents",
     "trusted_min_disparity",
     "ground_profile",
 ]
@@ -196,10 +197,15 @@ def footprint_lengths(components: np.ndarray, n: int, stats: np.ndarray, dispari
     if not which.any():
         return out
     labels, starts, a, b, _ = ground_points(components, stats, disparity, plane, camera, geometry, which, pixel_step, origin)
-    extent_a = np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts)
-    extent_b = np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts)
-    out[labels[starts]] = np.hypot(extent_a, extent_b)
+    out[labels[starts]] = run_extents(starts, a, b)
     return out
+
+
+def run_extents(starts: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """How far apart the ends of each run of points (``a``, ``b``; runs from ``starts``)
+    are: the diagonal of its box in the two ground coordinates (mm)."""
+    return np.hypot(np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts),
+                    np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts))
 
 
 def ground_points(components: np.ndarray, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane, camera: CameraModel,

@@ -5,14 +5,16 @@ Eq. (7) with alpha 0.5 and kappa 0.3 lets colour alone make an anomaly.  That is
 how the paper finds anomalies too small or too far for the depth, and it also
 makes anomalies of what is painted on the ground: lane and crossing lines,
 tactile paving strips, kerb paint, long shadows.  An anomaly stands 5 cm or more
-above the ground; a marking lies on it.  Where the depth measures an anomaly's
-pixels flat on the ground (within half the anomaly height, in range by their own
-depth) over a footprint longer than any object's (``MAX_OBJECT_FOOTPRINT_MM``, the
-boundaries' measure), it is the ground's pattern, not an object on it, and is
-dropped with the specks its noisier pixels leave.  A compact flat patch (a fallen
-sign, a mat) stays an anomaly, as GMRPD's hand labels have one: the depth
-cannot tell a centimetre-thin object from paint, and its size does not rule it
-out.
+above the ground; a marking lies on it.  Where the depth measures most of an
+anomaly's pixels flat on the ground (within half the anomaly height, in range by
+their own depth) over a footprint longer than any object's
+(``MAX_OBJECT_FOOTPRINT_MM``, the boundaries' measure), or as a painted line (a
+metre or more, five times as long as wide), that flat part is the ground's
+pattern, not an object on it, and is dropped with the specks its noisier pixels
+leave; what stands on it keeps what rises above the flat band.  A compact flat
+patch (a fallen sign, a mat) stays an anomaly, as GMRPD's hand labels have one:
+the depth cannot tell a centimetre-thin object from paint, and its size does not
+rule it out.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from ..kernels import alike_components, label_lookup
 from ..labels import ANOMALY_HEIGHT_MM
 from ..masks import bounding_slices, check_map, check_mask, components_with_stats, touching_counts
 from .boundaries import DEPTH_STEP, MAX_OBJECT_FOOTPRINT_MM
-from .ground import GroundPlane, ground_points
+from .ground import GroundPlane, ground_points, run_extents
 
 __all__ = ["FLAT_HEIGHT_SHARE", "MIN_FLAT_SHARE", "MIN_LINE_LENGTH_MM", "LINE_ASPECT", "MIN_MARKING_PIXELS", "MAX_REMNANT_PIXELS", "drop_ground_markings"]
 
@@ -63,8 +65,7 @@ def _shapes(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, 
     labels, starts, a, b, d = ground_points(comp, stats, disparity, plane, camera, geometry, which, origin=origin)
     footprint, length, width = np.zeros(n), np.zeros(n), np.zeros(n)
     k = labels[starts]
-    footprint[k] = np.hypot(np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts),
-                            np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts))
+    footprint[k] = run_extents(starts, a, b)
     area = (np.float64(d.max()) / d) ** 3  # (a pixel's area on the ground grows as Z^3: far pixels count as much ground as near)
     total = np.add.reduceat(area, starts)
     ma, mb, saa, sbb, sab = (np.add.reduceat(area * w, starts) / total for w in (a, b, a * a, b * b, a * b))
