@@ -149,6 +149,8 @@ def test_folders_that_cannot_be_read_as_frames_say_why(tmp_path):
     no_depth = tmp_path / "no-depth"
     write_png(no_depth / "color" / "a.png", np.zeros((4, 4, 3), np.uint8), rgb=True)
     assert "no depth_u16/ or depth/ folder beside color/" in list_frames(no_depth)[0].unpaired
+    write_png(no_depth / "depth_u8" / "a.png", np.zeros((4, 4), np.uint8))  # (GMRPD's normalised depth alone: no distances)
+    assert "depth_u8/ holds GMRPD's depth scaled frame by frame" in list_frames(no_depth)[0].unpaired
     counters = tmp_path / "counters"  # names that are not times are never paired by time
     write_png(counters / "rgb" / "000001.png", np.zeros((4, 4, 3), np.uint8), rgb=True)
     write_png(counters / "depth" / "1.png", np.zeros((4, 4), np.uint16))

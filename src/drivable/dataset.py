@@ -196,7 +196,9 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
     if times is None:
         def why(stem: str) -> str:
             if depth_dir is None:
-                return f"no matching depth image (no {' or '.join(f + '/' for f in DEPTH_FOLDERS)} folder beside {colour_dir.name}/)"
+                normalised = " (depth_u8/ holds GMRPD's depth scaled frame by frame to 0-255, not distances: the label generator needs "\
+                    "the metric depth_u16/)" if (root / "depth_u8").is_dir() else ""
+                return f"no matching depth image (no {' or '.join(f + '/' for f in DEPTH_FOLDERS)} folder beside {colour_dir.name}/){normalised}"
             return f"no matching depth image {depth_dir.name}/{stem}.png"
 
         return [FrameRef(f"{s}.png", colours[s], depths.get(s), labels.get(s), unpaired=why(s)) for s in stems]
