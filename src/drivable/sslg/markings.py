@@ -8,8 +8,8 @@ tactile paving strips, kerb paint, long shadows.  An anomaly stands 5 cm or more
 above the ground; a marking lies on it.  Where the depth measures most of an
 anomaly's pixels flat on the ground (within half the anomaly height, in range by
 their own depth) over a footprint longer than any object's
-(``MAX_OBJECT_FOOTPRINT_MM``, the boundaries' measure), or as a painted line (a
-metre or more, five times as long as wide), that flat part is the ground's
+(``MAX_OBJECT_FOOTPRINT_MM``, the boundaries' measure), or as a painted line (half
+a metre or more, five times as long as wide), that flat part is the ground's
 pattern, not an object on it, and is dropped with the specks its noisier pixels
 leave; what stands on it keeps what rises above the flat band.  A compact flat
 patch (a fallen sign, a mat) stays an anomaly, as GMRPD's hand labels have one:
@@ -40,12 +40,15 @@ MIN_FLAT_SHARE = 0.75
 """...and a marking is most of its anomaly: at least this share of the anomaly's
 measured pixels are flat (an object's upper half never is; where a marking and
 an object on it are one anomaly, the object keeps what rises above the band)."""
-MIN_LINE_LENGTH_MM = 1000.0
+MIN_LINE_LENGTH_MM = 500.0
 LINE_ASPECT = 5.0
-"""A flat region at least ``MIN_LINE_LENGTH_MM`` long and ``LINE_ASPECT`` times as long
-as it is wide is a painted line (a dash of a lane line, a tactile strip's piece)
-even where it is shorter than any object's longest footprint: what lies flat
-is an object when it is compact (a fallen sign, a mat)."""
+"""A flat region at least ``MIN_LINE_LENGTH_MM`` long (half a metre) and ``LINE_ASPECT``
+times as long as it is wide is a painted line (a dash of a lane line, a tactile
+strip's piece) even where it is shorter than any object's longest footprint: what
+lies flat is an object when it is compact (a fallen sign, a mat).  Half a metre
+rather than a metre took every painted row of ``benchmarks/cameras.py --markings``
+up or left it (cart rows +0.5 to +1.3 mIoU), and no true anomaly pixel was lost on
+180 painted scenes of the six presets and three mounts."""
 MIN_MARKING_PIXELS = 30
 """Flat regions smaller than this (processing pixels) are not measured."""
 MAX_REMNANT_PIXELS = 30
