@@ -56,6 +56,7 @@ def test_painted_lines_are_drivable_not_anomalies(painted_walkway):
     assert np.mean(after[lines] == DRIVABLE) > 0.97
     result = generate_label(frame["rgb"], frame["depth_mm"], params_for_mode("default"))
     assert result.markings[lines].sum() >= 0.95 * (before[lines] == ANOMALY).sum()  # (kept for figures and debugging)
+    assert result.summary()["marking_fraction"] == pytest.approx(result.markings.mean(), abs=1e-5) and result.markings.any()
 
 
 def test_what_stands_on_a_marking_and_a_compact_patch_stay(painted_walkway):
@@ -115,3 +116,5 @@ def test_synth_markings_end_to_end(tmp_path):
     assert all(s["markings"] for s in scenes) and {m["kind"] for s in scenes for m in s["markings"]} <= {"line", "crossing"}
     assert main(["label", str(data), "--out", str(out), "--quiet"]) == 0
     assert main(["evaluate", str(out), str(data)]) == 0
+    records = [json.loads(p.read_text()) for p in sorted((out / "label").glob("*.json"))]
+    assert all(0.0 <= r["marking_fraction"] < 0.5 for r in records)  # (each frame's record says how much paint was dropped)

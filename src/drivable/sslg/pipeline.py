@@ -113,6 +113,8 @@ class SSLGResult:
             p = self.plane
             residual = None if not np.isfinite(p.residual_px) else round(p.residual_px, 4)
             rec["ground_plane"] = {"a": p.a, "b": p.b, "c": p.c, "residual_px": residual}
+        if self.markings is not None:  # (default mode: what colour alone made anomalies and lies flat, long, on the ground)
+            rec["marking_fraction"] = round(float(np.count_nonzero(self.markings)) / self.label.size, 5)
         return rec
 
 
