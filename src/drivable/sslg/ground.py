@@ -168,15 +168,13 @@ def ground_coordinates(disparity: np.ndarray, rows: np.ndarray, cols: np.ndarray
 
 
 def footprint_lengths(components: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, plane: GroundPlane,
-                      camera: CameraModel, geometry: FrameGeometry, which: np.ndarray, pixel_step: int = 1,
-                      origin: tuple[int, int] = (0, 0)) -> np.ndarray:
+                      camera: CameraModel, geometry: FrameGeometry, which: np.ndarray, pixel_step: int = 1) -> np.ndarray:
     """The length (mm) of the footprint on the ground of every labelled component
     that ``which`` selects (0 for the others): how far apart its ends are, its
     pixels' points (:func:`ground_coordinates`) on the ground plane.  ``components``
     and ``stats`` as :func:`~drivable.masks.components_with_stats` gives them, on a
     map of every ``pixel_step``-th processing pixel (a pooled map), with the
-    disparities ``disparity`` of that map, whose pixel (0, 0) is pixel ``origin`` of
-    the whole map (a crop around the components); only the box around the selected
+    disparities ``disparity`` of that map; only the box around the selected
     components is read.
 
     Examples
@@ -196,7 +194,7 @@ def footprint_lengths(components: np.ndarray, n: int, stats: np.ndarray, dispari
     out = np.zeros(n)
     if not which.any():
         return out
-    labels, starts, a, b, _ = ground_points(components, stats, disparity, plane, camera, geometry, which, pixel_step, origin)
+    labels, starts, a, b, _ = ground_points(components, stats, disparity, plane, camera, geometry, which, pixel_step)
     out[labels[starts]] = run_extents(starts, a, b)
     return out
 
@@ -213,7 +211,8 @@ def ground_points(components: np.ndarray, stats: np.ndarray, disparity: np.ndarr
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The points on the ground plane (:func:`ground_coordinates`) of the pixels of the
     components ``which`` selects (at least one), as :func:`footprint_lengths` takes
-    them, grouped by component: ``(labels, starts, a, b, d)``, the pixels' labels in
+    them (``origin``: the pixel of the whole map that is pixel (0, 0) of a crop of it
+    around the components), grouped by component: ``(labels, starts, a, b, d)``, the pixels' labels in
     increasing order, where each component's run starts, the two coordinates (mm)
     and the pixels' disparities."""
     box = stats[which]

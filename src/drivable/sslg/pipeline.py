@@ -317,16 +317,16 @@ def _fusion(result: SSLGResult, params: SSLGParams) -> np.ndarray:
         seed=params.anomaly_seed,
     )
     if result.boundary is not None:
-        anomaly = _unmarked(result, anomaly, drop_boundary_anomalies(anomaly, result.boundary))
+        kept = drop_boundary_anomalies(anomaly, result.boundary)
+        _unmark(result, anomaly & ~kept)
+        anomaly = kept
     return anomaly
 
 
-def _unmarked(result: SSLGResult, anomaly: np.ndarray, kept: np.ndarray) -> np.ndarray:
-    """``kept`` of the ``anomaly`` mask; the pixels dropped from it labelled as
-    Algorithm 2 labels what is no anomaly (drivable where M_D, else unknown)."""
-    dropped = anomaly & ~kept
+def _unmark(result: SSLGResult, dropped: np.ndarray) -> None:
+    """The pixels ``dropped`` from the anomaly mask, labelled as Algorithm 2 labels
+    what is no anomaly (drivable where M_D, else unknown)."""
     result.label[dropped] = np.where(result.drivable_label[dropped], DRIVABLE, UNKNOWN)
-    return kept
 
 
 def _without_markings(result: SSLGResult, anomaly: np.ndarray, params: SSLGParams, view: CameraModel,
@@ -334,8 +334,12 @@ def _without_markings(result: SSLGResult, anomaly: np.ndarray, params: SSLGParam
     """The anomaly mask without the markings on the ground (:mod:`~drivable.sslg.markings`)."""
     kept = drop_ground_markings(anomaly, result.height_mm, result.frame.disparity, result.plane, view, geometry,
                                 min_disparity=result.height_min_disparity or 0.0, anomaly_height_mm=params.anomaly_height_mm)
+    if kept is anomaly:  # (nothing dropped)
+        result.markings = np.zeros(anomaly.shape, bool)
+        return anomaly
     result.markings = anomaly & ~kept
-    return anomaly if kept is anomaly else _unmarked(result, anomaly, kept)
+    _unmark(result, result.markings)
+    return kept
 
 
 def _to_ground_contact(result: SSLGResult, anomaly: np.ndarray, params: SSLGParams, camera: CameraModel, view: CameraModel,
