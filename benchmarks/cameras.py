@@ -2,7 +2,7 @@
 and mounting, against the exact labels.
 
     python benchmarks/cameras.py [--n 20] [--seed 3] [--workers 2] [--cameras d415 d435 ...] [--mounts ...]
-                                 [--boundaries] [--markings] [--flat] [--set FIELD=VALUE ...]
+                                 [--boundaries] [--markings] [--flat] [--upside-down] [--set FIELD=VALUE ...]
 
 For every camera preset and mounting range (wheelchair 0.3-0.5 m at 0-15 deg,
 robot 0.2-0.3 m at 0-15 deg, cart 0.8-1.5 m at 15-40 deg, and the wheelchair
@@ -13,7 +13,8 @@ the pitch both against the scene's nominal pose and against the plane that best
 fits the exact ground in view (the synthetic ground undulates by up to 12 mm,
 which tilts the ground a camera sees by up to half a degree).
 The first row (GMRPD's D415 on its wheelchair) is the reference the targets
-compare with.
+compare with.  ``--upside-down`` mounts every camera rolled by 180 deg (and labels
+with ``CameraModel.upside_down``).
 """
 
 from __future__ import annotations
@@ -51,8 +52,8 @@ MOUNTINGS = {
 
 
 def run(camera_name: str, mounting: str, n: int, seed: int, workers: int, root: Path, boundaries: bool = False,
-        flat: bool = False, markings: bool = False, params: dict | None = None) -> dict:
-    camera = CAMERAS[camera_name]
+        flat: bool = False, markings: bool = False, params: dict | None = None, upside_down: bool = False) -> dict:
+    camera = replace(CAMERAS[camera_name], upside_down=upside_down)
     mount, roll = MOUNTINGS[mounting]
     ranges = replace(ranges_for(camera, mount, roll_deg=roll), boundary_features=boundaries, ground_markings=markings)
     if flat:  # a plane: no undulation, no change of slope
@@ -99,13 +100,14 @@ def main() -> None:
     ap.add_argument("--boundaries", action="store_true", help="scenes with hedges, bushes, skirting boards, door frames, glossy floors")
     ap.add_argument("--flat", action="store_true", help="a flat ground (no undulation, no change of slope): the pose is exact")
     ap.add_argument("--markings", action="store_true", help="scenes with lane lines, tactile paving strips, crossing bands painted on the walkway")
+    ap.add_argument("--upside-down", action="store_true", help="every camera mounted upside down (rolled 180 deg)")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="default mode with these parameters changed (e.g. ground_markings=false), to measure a choice")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     params = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
     extra = (", with boundary features" if args.boundaries else "") + (", flat ground" if args.flat else "")
-    extra += (", with markings" if args.markings else "") + "".join(f", {k}={v}" for k, v in params.items())
+    extra += (", with markings" if args.markings else "") + (", cameras upside down" if args.upside_down else "") + "".join(f", {k}={v}" for k, v in params.items())
     print(f"{args.n} synthetic frames per row (seed {args.seed}{extra}); default mode against the exact labels\n")
     print("| camera | mounting | mIoU | anomaly IoU | ground found | by 3-D fit | height error cm (mean / max) | pitch error deg (mean / max) "
           "| pitch error to the ground in view (mean / max) | ms/frame |")
@@ -116,7 +118,8 @@ def main() -> None:
             for mounting in args.mounts:
                 if mounting == "gmrpd" and cam != "d415":
                     continue
-                r = run(cam, mounting, args.n, args.seed, args.workers, root, args.boundaries, args.flat, args.markings, params)
+                r = run(cam, mounting, args.n, args.seed, args.workers, root, args.boundaries, args.flat, args.markings, params,
+                         args.upside_down)
                 s = r["scores"]
                 found = len(r["dh"]) / r["n"]
                 fit3d = r["methods"].get("plane-fit-3d", 0) / r["n"]

@@ -106,7 +106,8 @@ def test_baseline_command_bad_input(tmp_path, capsys):
 
 def test_baselines_are_methods_of_their_own():
     """Neither baseline uses the label generator's pipeline: they share only the
-    frame preparation and the v-disparity histogram with it."""
+    frame preparation (and an upside-down camera's frames turned upright) and the
+    v-disparity histogram with it."""
     import ast
     from pathlib import Path
 
@@ -116,7 +117,7 @@ def test_baselines_are_methods_of_their_own():
         tree = ast.parse(path.read_text())
         mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
         sslg = {m for m in mods if m.startswith("sslg") or m.startswith("drivable.sslg")}
-        assert sslg <= {"sslg.prepare", "sslg.vdisparity"}, (path.name, sslg)
+        assert sslg <= {"sslg.prepare", "sslg.vdisparity", "sslg.mounting"}, (path.name, sslg)
         assert not any(m.startswith("nets") for m in mods), path.name
 
 

@@ -71,6 +71,9 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
     g.add_argument("--max-depth-mm", type=float, default=None, help="depth beyond this is invalid")
     g.add_argument("--depth-noise", default=None, metavar="SPEC",
                    help="the sensor's depth error: stereo:PX (needs --baseline), quadratic:MM_AT_1M, tof:MM[,SHARE], lidar:MM, none")
+    g.add_argument("--upside-down", action="store_const", const=True, default=None,
+                   help="the camera is mounted upside down (rolled 180 deg): frames are labelled turned upright, "
+                        "the outputs lie on the frames as recorded")
     g.add_argument("--crop", type=int, nargs=4, default=None, metavar=("ROW0", "ROW1", "COL0", "COL1"),
                    help="process this part of the frame (end exclusive; default: GMRPD's crop for GMRPD frames, else all)")
     g.add_argument("--proc-size", type=int, nargs=2, default=None, metavar=("H", "W"),
@@ -78,7 +81,7 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
 
 
 CAMERA_FLAGS = ("camera", "fx", "fy", "focal", "cx", "cy", "baseline", "depth_scale", "min_depth_mm", "max_depth_mm",
-                "depth_noise", "crop", "proc_size")
+                "depth_noise", "upside_down", "crop", "proc_size")
 
 
 def _camera_flags_given(args: argparse.Namespace) -> bool:
@@ -108,6 +111,7 @@ def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first_frame:
         "min_depth_mm": args.min_depth_mm,
         "max_depth_mm": args.max_depth_mm,
         "noise": parse_depth_noise(args.depth_noise) if args.depth_noise else None,
+        "upside_down": args.upside_down,
     }
     size = image_size(first_frame) if first_frame is not None else None
     choice = resolve_camera(data_dir, camera_arg=args.camera, overrides=overrides,
@@ -300,6 +304,8 @@ def _parser_synth_demo(sub) -> None:
     g.add_argument("--height", type=float, nargs=2, default=None, metavar=("LO", "HI"), help="camera height range in metres")
     g.add_argument("--pitch", type=float, nargs=2, default=None, metavar=("LO", "HI"), help="downward pitch range in degrees")
     g.add_argument("--roll", type=float, nargs=2, default=None, metavar=("LO", "HI"), help="roll range in degrees")
+    g.add_argument("--upside-down", action="store_true",
+                   help="the camera mounted upside down (its roll range turned by 180 deg; recorded in camera.json)")
     g.add_argument("--boundaries", action="store_true",
                    help="add hedges, bushes, skirting boards, door frames and glossy floors (what bounds a walkway)")
     g.add_argument("--markings", action="store_true",
@@ -539,7 +545,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from .synth.scene import ranges_for
 
     _at_least_one(n=args.n, workers=args.workers)
-    choice = resolve_camera(None, camera_arg=args.camera)
+    choice = resolve_camera(None, camera_arg=args.camera, overrides={"upside_down": True if args.upside_down else None})
     ranges = ranges_for(choice.camera, args.mount, height_m=_pair(args.height), pitch_deg=_pair(args.pitch), roll_deg=_pair(args.roll))
     if args.boundaries or args.markings:
         ranges = replace(ranges, boundary_features=args.boundaries, ground_markings=args.markings)

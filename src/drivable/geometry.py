@@ -184,7 +184,10 @@ class CameraModel:
     model (the label generator works from depth alone).  Raw depth images hold
     ``depth_scale_mm`` millimetres per unit (1 for mm, 1000/256 for metres*256,
     0.2 for TUM's 5000 per metre); depth outside ``min_depth_mm``..``max_depth_mm``
-    is invalid.  The defaults are the D415 of GMRPD.
+    is invalid.  ``upside_down``: the camera is mounted rolled by 180 deg (hanging
+    under a shelf or an arm), so that the ground fills the top of its images; the
+    label generator turns such frames upright first (:meth:`upright`) and its
+    results back.  The defaults are the D415 of GMRPD.
     """
 
     fx: float = 1367.6650
@@ -199,8 +202,11 @@ class CameraModel:
     max_depth_mm: float = 10000.0
     noise: DepthNoise = DepthNoise()
     name: str = "d415-gmrpd"
+    upside_down: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.upside_down, bool):
+            raise ValueError(f"upside_down must be true or false, got {self.upside_down!r}")
         if not self.fx > 0 or (self.fy is not None and not self.fy > 0):
             raise ValueError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
         if self.width < 2 or self.height < 2:
@@ -250,6 +256,21 @@ class CameraModel:
         return replace(self, fx=self.fx / factor, fy=None if self.fy is None else self.fy / factor,
                        width=self.width // factor, height=self.height // factor,
                        cx=(cx + 0.5) / factor - 0.5, cy=(cy + 0.5) / factor - 0.5)
+
+    def upright(self) -> "CameraModel":
+        """The camera as its frames are once turned by 180 deg (``upside_down``
+        cleared): pixel ``(u, v)`` moves to ``(W-1-u, H-1-v)``, and the principal
+        point with it.
+
+        Examples
+        --------
+        >>> cam = CameraModel(fx=500.0, width=640, height=480, cx=300.0, cy=250.0, upside_down=True)
+        >>> up = cam.upright(); up.principal_point, up.upside_down
+        ((339.0, 229.0), False)
+        """
+        cx, cy = self.principal_point
+        return replace(self, cx=None if self.cx is None else self.width - 1 - cx,
+                       cy=None if self.cy is None else self.height - 1 - cy, upside_down=False)
 
     def valid_depth(self, depth_mm: np.ndarray) -> np.ndarray:
         """Depth 0 (no measurement) and depth outside the camera's range are invalid."""
@@ -362,6 +383,16 @@ class FrameGeometry:
         """Crop and area-average resize (for colour images)."""
         crop = self.crop(image)
         return cv2.resize(crop, (self.proc_width, self.proc_height), interpolation=cv2.INTER_AREA)
+
+    def turned(self) -> "FrameGeometry":
+        """The same crop of the frame turned by 180 deg (see :meth:`CameraModel.upright`).
+
+        >>> g = FrameGeometry().turned()  # (GMRPD's crop: rows 0..689, columns 180..1099 of 720x1280)
+        >>> g.row_start, g.row_stop, g.col_start, g.col_stop
+        (30, 720, 180, 1100)
+        """
+        return replace(self, row_start=self.full_height - self.row_stop, row_stop=self.full_height - self.row_start,
+                       col_start=self.full_width - self.col_stop, col_stop=self.full_width - self.col_start)
 
     def label_to_full(self, label: np.ndarray) -> np.ndarray:
         """Map a processing-size label back to the full frame; unknown (0) outside the crop."""

@@ -9,6 +9,7 @@ length shows as a wrong pitch."""
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 
@@ -66,6 +67,8 @@ def camera_lines(choice: CameraChoice) -> list[str]:
              f"  {c.width}x{c.height}, fx {c.fx:.1f} fy {c.fy or c.fx:.1f}, principal point ({cx:.1f}, {cy:.1f}), depth unit "
              f"{c.depth_scale_mm:g} mm, valid {c.min_depth_mm / 1000:g}-{c.max_depth_mm / 1000:g} m",
              f"processing: {g.crop_shape[1]}x{g.crop_shape[0]} of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}"]
+    if c.upside_down:
+        lines.append("  mounted upside down: frames are labelled turned by 180 deg, their outputs lie on them as recorded")
     if choice.warning:
         lines.append(f"warning: {choice.warning}")
     return lines
@@ -94,8 +97,9 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     except FrameError as exc:
         return lines + [f"  cannot be labelled: {exc}"], False
     pose = result.camera_pose
+    turned = _turned_hint(rgb, depth_mm, choice, result)
     if result.status != "ok" or "height_m" not in pose:
-        return lines + [f"  no ground found: {result.message or result.status}"], True
+        return lines + [f"  no ground found: {result.message or result.status}"] + turned, True
     pitch, roll = (round(pose.get(k, float("nan")), 1) + 0.0 for k in ("pitch_deg", "roll_deg"))  # (no "-0.0")
     n = len(result.anomalies)
     lines.append(f"  ground found ({result.ground_method}): the camera {pose['height_m']:.2f} m above it, pitched {pitch:.1f} deg, "
@@ -108,4 +112,22 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     if pose["height_m"] > HIGHEST_MOUNT_M:
         lines.append(f"  warning: a camera over {HIGHEST_MOUNT_M:g} m above the ground: are the depth units (--depth-scale) "
                      "and the focal length right?")
-    return lines, True
+    return lines + turned, True
+
+
+def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> list[str]:
+    """A warning where the first frame turned by 180 deg shows a ground line in its
+    v-disparity map (Eq. 5) with at least twice the drivable area the frame shows as
+    taken: the camera may be mounted the other way up than ``--upside-down`` says."""
+    from .sslg import generate_label, params_for_mode
+
+    flipped = replace(choice.camera, upside_down=not choice.camera.upside_down)
+    other = generate_label(rgb, depth_mm, params_for_mode("default"), flipped, choice.geometry)
+    share, other_share = (float((r.label == 1).mean()) if r.ok else 0.0 for r in (result, other))
+    if not (other.ok and other.ground_method == "v-disparity" and other_share >= 2 * share and other_share > 0.05):
+        return []
+    pose = other.camera_pose
+    flag = "without --upside-down (and without upside_down in its camera file)" if choice.camera.upside_down else "with --upside-down"
+    return [f"  warning: turned by 180 deg, this frame shows a ground line: the camera {pose['height_m']:.2f} m above it, "
+            f"pitched {pose['pitch_deg']:.1f} deg, {100 * other_share:.0f} % drivable (as taken: {100 * share:.0f} %). "
+            f"If the camera is mounted {'upright' if choice.camera.upside_down else 'upside down'}, label {flag}"]

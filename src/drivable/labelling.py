@@ -24,7 +24,7 @@ from .dataset import DatasetError, FrameRef, frame_stem, list_frames, read_frame
 from .outputs import open_output_dir
 from .geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameError, FrameGeometry
 from .parallel import run_in_workers
-from .baselines import BASELINE_PARAMS, BASELINES
+from .baselines import BASELINE_PARAMS, BASELINES, label_baseline
 from .sslg import SSLGParams, generate_label_in_stream, params_for_mode
 from .sslg.tracking import GroundTracker, stream_tracker
 
@@ -111,7 +111,7 @@ def label_arrays(name: str, rgb, depth, job: LabelJob, source: dict, t0: float |
         if job.method == "sslg":
             result = generate_label_in_stream(rgb, depth, job.resolved_params, job.camera, job.geometry, tracker)
         else:
-            result = BASELINES[job.method](rgb, depth, job.camera, job.geometry)
+            result = label_baseline(job.method, rgb, depth, job.camera, job.geometry)
     except FrameError as exc:
         raise DatasetError(f"{source.get('rgb', name)}: {exc}") from None
     out = Path(job.out_dir)

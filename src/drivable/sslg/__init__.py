@@ -21,6 +21,7 @@ module             stage
 ``markings``       VII (default mode): flat markings on the ground are no anomalies
 ``anomalies``      a record per anomaly: size, distance, height, class
 ``pipeline``       wires the stages: :func:`generate_label`
+``mounting``       a camera mounted upside down: frames turned upright, results back
 ``tracking``       over time: a stream's ground, held and blended
 ``depth_smoothing``  over time: a stream's disparity, filtered
 ``matlab_compat``  MATLAB-faithful primitives for ``reference`` mode

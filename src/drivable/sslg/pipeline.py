@@ -16,6 +16,7 @@ import numpy as np
 from ..geometry import D415, GMRPD_GEOMETRY, RANGE_ERROR_FACTOR, CameraModel, FrameGeometry, disparity_camera
 from ..labels import ANOMALY, CLASS_NAMES, DRIVABLE, UNKNOWN
 from ..masks import bounding_slices
+from .mounting import turned_back, upright_frame
 from .anomalies import describe_anomalies
 from .boundaries import drop_boundary_anomalies, raised_structures
 from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, plane_anomaly_region
@@ -373,6 +374,8 @@ def generate_label(
         The mode (:func:`~drivable.sslg.params.params_for_mode`).
     camera, geometry
         The camera (Eq. 4) and the frame geometry (crop and processing size).
+        A camera mounted ``upside_down`` has its frame turned upright first and
+        the results turned back (:mod:`~drivable.sslg.mounting`).
     prior : Prior, optional
         The ground of the stream's previous frames (default mode; see
         :mod:`~drivable.sslg.tracking`): blended with this frame's, or standing
@@ -394,6 +397,9 @@ def generate_label(
     FrameError
         For unusable input (dtype, size, no valid depth).
     """
+    if camera.upside_down:  # (turned upright, labelled, and the results turned back onto the frame as recorded)
+        rgb, depth_mm, upright, upright_geometry = upright_frame(rgb, depth_mm, camera, geometry)
+        return turned_back(generate_label(rgb, depth_mm, params, upright, upright_geometry, prior, smoother))
     t0 = time.perf_counter()
     frame = prepare_frame(rgb, depth_mm, params, camera, geometry)
     if smoother is not None:

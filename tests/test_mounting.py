@@ -1,0 +1,120 @@
+"""A camera mounted upside down (rolled 180 deg): its frames are labelled turned
+upright, and every output lies on the frame as recorded."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drivable import generate_label, params_for_mode
+from drivable.baselines import label_baseline
+from drivable.cameras import CAMERAS, read_camera_file
+from drivable.cli import main
+from drivable.geometry import CameraModel, FrameError, FrameGeometry, default_geometry
+from drivable.metrics import confusion_matrix, scores_from_confusion
+from drivable.synth import SynthConfig, render_frame, sample_scene
+from drivable.synth.scene import ranges_for
+
+D435 = CAMERAS["d435"]
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    """Six wheelchair scenes of a D435, rendered upright and with the camera hanging
+    upside down (the same scenes, the camera rolled by 180 deg): the frames and
+    their exact labels."""
+    ranges = ranges_for(D435, "wheelchair")
+    out = {}
+    for camera in (D435, replace(D435, upside_down=True)):
+        config = SynthConfig(camera=camera, ranges=ranges)
+        out[camera.upside_down] = [render_frame(sample_scene(seed, ranges, camera, default_geometry(camera)), config) for seed in range(6)]
+    return out
+
+
+def _miou(frames, camera):
+    g = default_geometry(camera)
+    conf = sum(confusion_matrix(generate_label(f["rgb"], f["depth_mm"], params_for_mode("default"), camera, g).label,
+                                g.nearest_to_proc(f["label"])) for f in frames)
+    return scores_from_confusion(conf).miou
+
+
+def test_a_turned_frame_gives_the_upright_labels_turned(scenes):
+    """The frame turned by 180 deg, with the principal point turned alike, is
+    labelled exactly as the upright frame, every map and box turned back."""
+    frame = scenes[False][1]
+    camera = replace(D435, cx=430.0, cy=236.0)  # (off the centre: the principal point must turn with the frame)
+    cx, cy = camera.principal_point
+    hanging = replace(camera, cx=D435.width - 1 - cx, cy=D435.height - 1 - cy, upside_down=True)
+    g = default_geometry(camera)
+    rgb, depth = frame["rgb"], frame["depth_mm"]
+    upright = generate_label(rgb, depth, params_for_mode("default"), camera, g)
+    turned = generate_label(rgb[::-1, ::-1].copy(), depth[::-1, ::-1].copy(), params_for_mode("default"), hanging, g)
+    assert upright.ok and turned.ok and upright.anomalies
+    for name in ("label", "height_mm", "drivable", "anomaly_region", "rgb_anomaly", "fused", "boundary", "markings"):
+        assert np.array_equal(getattr(turned, name), getattr(upright, name)[::-1, ::-1], equal_nan=True), name
+    assert np.array_equal(turned.frame.rgb, upright.frame.rgb[::-1, ::-1])
+    h, w = upright.label.shape
+    boxes = sorted(tuple(r["bbox_xywh"]) for r in turned.anomalies)
+    assert boxes == sorted((w - x - bw, h - y - bh, bw, bh) for x, y, bw, bh in (r["bbox_xywh"] for r in upright.anomalies))
+    assert turned.camera_pose["height_m"] == upright.camera_pose["height_m"]
+    assert turned.camera_pose["roll_deg"] == pytest.approx(upright.camera_pose["roll_deg"] + 180.0, abs=1e-9)
+    for method in ("evd", "nlpr"):  # (the paper's baselines alike)
+        a = label_baseline(method, rgb, depth, camera, g)
+        b = label_baseline(method, rgb[::-1, ::-1].copy(), depth[::-1, ::-1].copy(), hanging, g)
+        assert np.array_equal(b.label, a.label[::-1, ::-1]), method
+
+
+def test_a_camera_hanging_upside_down_labels_as_well_as_upright(scenes):
+    """Rendered with the camera rolled by 180 deg (its depth sensor's invalid band
+    stays on its own left), labelled with ``upside_down``: as good as the same
+    scenes seen upright; taken as upright, the frames show no ground."""
+    hanging = replace(D435, upside_down=True)
+    upright, turned = _miou(scenes[False], D435), _miou(scenes[True], hanging)
+    assert turned > 0.9 and turned > upright - 0.02
+    assert _miou(scenes[True], D435) < 0.6
+    assert not np.array_equal(scenes[True][0]["depth_mm"], scenes[False][0]["depth_mm"][::-1, ::-1])  # (rendered, not turned)
+    record = scenes[True][0]["record"]
+    assert abs(record["camera"]["roll_deg"]) > 170 and abs(record["visible_ground"]["roll_deg"]) > 170
+
+
+def test_upright_camera_and_turned_geometry():
+    cam = CameraModel(fx=500.0, width=640, height=480, cx=300.0, cy=250.0, upside_down=True)
+    assert cam.upright().principal_point == (339.0, 229.0) and not cam.upright().upside_down
+    assert replace(cam.upright(), upside_down=True).upright() == replace(cam, upside_down=False)
+    centred = CameraModel(fx=500.0, width=640, height=480, upside_down=True)
+    assert centred.upright().principal_point == centred.principal_point
+    g = FrameGeometry(100, 200, 10, 90, 20, 150, 40, 65)
+    assert g.turned().turned() == g and (g.turned().row_start, g.turned().col_stop) == (10, 180)
+    with pytest.raises(ValueError, match="upside_down"):
+        CameraModel(upside_down="yes")
+
+
+def test_wrong_frames_are_named_before_turning():
+    hanging = replace(D435, upside_down=True)
+    with pytest.raises(FrameError, match="848x480"):
+        generate_label(np.zeros((480, 640, 3), np.uint8), np.zeros((480, 640), np.uint16), params_for_mode("default"),
+                       hanging, default_geometry(hanging))
+    with pytest.raises(FrameError, match="uint16"):
+        generate_label(np.zeros((480, 848, 3), np.uint8), np.zeros((480, 848), np.float32), params_for_mode("default"),
+                       hanging, default_geometry(hanging))
+
+
+def test_synth_label_evaluate_and_info_of_an_upside_down_camera(tmp_path, capsys):
+    data, out = tmp_path / "hanging", tmp_path / "labels"
+    assert main(["synth", "--n", "3", "--out", str(data), "--camera", "d435", "--mount", "wheelchair", "--upside-down", "--quiet"]) == 0
+    camera, _ = read_camera_file(data / "camera.json")
+    assert camera.upside_down
+    assert main(["label", str(data), "--out", str(out), "--quiet"]) == 0
+    assert read_camera_file(out / "camera.json")[0].upside_down  # (it travels with the labels)
+    record = json.loads((out / "label" / "synth00000.json").read_text())
+    assert record["status"] == "ok" and abs(record["camera"]["roll_deg"]) > 170
+    assert main(["evaluate", str(out), str(data), "--json", str(tmp_path / "s.json")]) == 0
+    assert json.loads((tmp_path / "s.json").read_text())["mean"]["iou"] > 0.85
+    capsys.readouterr()
+    assert main(["info", str(data), "--camera", "d435"]) == 0  # (the camera file overridden: taken as upright)
+    text = capsys.readouterr().out
+    assert "turned by 180 deg, this frame shows a ground line" in text and "--upside-down" in text
+    assert main(["info", str(data)]) == 0
+    text = capsys.readouterr().out
+    assert "mounted upside down" in text and "rolled 1" in text and "turned by 180 deg, this frame" not in text
