@@ -186,7 +186,8 @@ def _ground_plane(result: SSLGResult, params: SSLGParams, camera: CameraModel, g
     if support >= params.min_ground_support:
         return plane
     fitted = ransac_ground_plane(frame.disparity, camera, geometry)  # all depth: the ground may lie beyond the trusted range
-    if fitted is not None and (plane is None or plane_support(fitted, frame.disparity, camera, geometry, min_disparity=d_min) > support):
+    fitted_support = 0.0 if fitted is None else plane_support(fitted, frame.disparity, camera, geometry, min_disparity=d_min)
+    if fitted is not None and fitted_support > support and fitted_support >= params.min_fallback_support:
         result.ground_method = "plane-fit-3d"
         return fitted
     return plane
