@@ -11,6 +11,7 @@ from drivable import generate_label, params_for_mode
 from drivable.baselines import label_baseline
 from drivable.cameras import CAMERAS, read_camera_file
 from drivable.cli import main
+from drivable.dataset import read_label
 from drivable.geometry import CameraModel, FrameError, FrameGeometry, default_geometry
 from drivable.metrics import confusion_matrix, scores_from_confusion
 from drivable.synth import SynthConfig, render_frame, sample_scene
@@ -121,3 +122,20 @@ def test_synth_label_evaluate_and_info_of_an_upside_down_camera(tmp_path, capsys
     assert main(["info", str(data)]) == 0
     text = capsys.readouterr().out
     assert "mounted upside down" in text and "rolled 1" in text and "turned by 180 deg, this frame" not in text
+
+
+def test_a_bag_of_an_upside_down_camera(tmp_path):
+    """``label BAG --upside-down`` (a stream: the bag's camera_info, frames read one
+    by one) gives the labels of the upright frames turned back."""
+    from helpers import scene_frame, write_bag
+
+    frames = [scene_frame(k)[:2] for k in range(2)]
+    hanging = write_bag(tmp_path / "hanging.bag", [(rgb[::-1, ::-1].copy(), d[::-1, ::-1].copy(), 10**9 + k * 33_000_000)
+                                                    for k, (rgb, d) in enumerate(frames)], kind="ros1")
+    upright = write_bag(tmp_path / "upright.bag", [(rgb, d, 10**9 + k * 33_000_000) for k, (rgb, d) in enumerate(frames)], kind="ros1")
+    h, w = frames[0][1].shape  # (the bag's principal point is (w/2, h/2): turned, (w-1-w/2, h-1-h/2))
+    assert main(["label", str(hanging), "--out", str(tmp_path / "a"), "--upside-down", "--quiet"]) == 0
+    assert main(["label", str(upright), "--out", str(tmp_path / "b"), "--cx", str(w - 1 - w / 2), "--cy", str(h - 1 - h / 2), "--quiet"]) == 0
+    for k in range(2):
+        a, b = (read_label(tmp_path / x / "label" / f"frame{k:06d}.png") for x in ("a", "b"))
+        assert (a == 1).mean() > 0.3 and np.array_equal(a, b[::-1, ::-1])
