@@ -197,3 +197,22 @@ def test_info_says_how_a_folder_is_read_and_what_its_first_frame_shows(tmp_path,
     height = float(out.split("the camera ")[1].split(" m above")[0])
     assert height == pytest.approx(5 * POSE.height_m, rel=0.03) and "warning: a camera over 2.5 m above the ground" in out
     assert main(["info", str(tmp_path / "nowhere")]) == 2
+
+
+def test_info_names_the_depth_cameras_invalid_bands_and_a_crop_without_them(gmrpd_dir, tmp_path, capsys):
+    """GMRPD's D415 measures little at its left, right and bottom; its own crop cuts
+    that away (no note), the whole frame does not: the note gives a crop that does,
+    and labelled in it the frames score far better than whole."""
+    assert main(["info", str(gmrpd_dir)]) == 0
+    assert "invalid bands" not in capsys.readouterr().out
+    assert main(["info", str(gmrpd_dir), "--crop", "0", "720", "0", "1280"]) == 0
+    note = capsys.readouterr().out.split("give --crop ")[1].split()[:4]
+    r0, r1, c0, c1 = map(int, note)
+    assert r0 == 0 and 686 <= r1 <= 700 and 30 <= c0 <= 120 and 1120 <= c1 <= 1250
+    scores = {}
+    for name, crop in (("whole", ["0", "720", "0", "1280"]), ("banded", note)):
+        out = tmp_path / name
+        assert main(["label", str(gmrpd_dir), "--out", str(out), "--crop", *crop, "--quiet"]) == 0
+        assert main(["evaluate", str(out), str(gmrpd_dir), "--json", str(tmp_path / f"{name}.json")]) == 0
+        scores[name] = json.loads((tmp_path / f"{name}.json").read_text())["mean"]["iou"]
+    assert scores["whole"] < 0.8 and scores["banded"] > 0.86

@@ -17,7 +17,7 @@ from .cameras import CameraChoice
 from .dataset import FrameRef
 from .geometry import CameraModel
 
-__all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "HIGHEST_MOUNT_M"]
+__all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "invalid_bands", "HIGHEST_MOUNT_M"]
 
 HIGHEST_MOUNT_M = 2.5
 """Above this a camera is not a wheelchair's or a ground robot's (the mountings tested
@@ -92,6 +92,7 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     if share < 0.2:
         lines.append(f"  warning: most depth lies outside the camera's range ({camera.min_depth_mm / 1000:g}-"
                      f"{camera.max_depth_mm / 1000:g} m): are the depth units right (--depth-scale MM_PER_UNIT)?")
+    lines += _band_hint(valid, camera, choice.geometry)
     try:
         result = generate_label(rgb, depth_mm, params_for_mode("default"), camera, choice.geometry)
     except FrameError as exc:
@@ -113,6 +114,51 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
         lines.append(f"  warning: a camera over {HIGHEST_MOUNT_M:g} m above the ground: are the depth units (--depth-scale) "
                      "and the focal length right?")
     return lines + turned, True
+
+
+BAND_SHARE = 0.8
+"""A column (or a row on the ground's side) with less valid depth than this share of
+the frame's median column (row) belongs to an invalid band of the depth camera (the
+D415's bands are ragged: at half the median, GMRPD's frames processed whole within
+the crop it gives score 82.0 mIoU; at 0.8, 88.4; whole, 75.5)."""
+
+
+def invalid_bands(valid: np.ndarray, ground_side: str = "bottom") -> tuple[int, int, int, int]:
+    """The part of a frame outside its depth camera's invalid bands: ``(row0, row1,
+    col0, col1)`` (end exclusive), with the columns at either side and the rows at
+    the ``ground_side`` (``bottom``, or ``top`` for a camera mounted upside down;
+    the other side is the sky's) that hold less than :data:`BAND_SHARE` of the
+    median column's (row's) valid depth cut away.
+
+    >>> v = np.ones((10, 20), bool); v[:, :3] = False; v[8:] = False; v[:, 18:] = (np.arange(10) < 3)[:, None]
+    >>> invalid_bands(v)
+    (0, 8, 3, 18)
+    """
+    def inside(profile: np.ndarray) -> tuple[int, int]:
+        low = profile < BAND_SHARE * np.median(profile)
+        if low.all():
+            return 0, profile.size
+        return int(np.argmin(low)), profile.size - int(np.argmin(low[::-1]))
+
+    c0, c1 = inside(valid.mean(axis=0))
+    rows = valid[:, c0:c1].mean(axis=1)
+    r0, r1 = inside(rows)
+    return (0, r1, c0, c1) if ground_side == "bottom" else (r0, valid.shape[0], c0, c1)
+
+
+def _band_hint(valid: np.ndarray, camera: CameraModel, geometry) -> list[str]:
+    """A note where the first frame's depth has invalid bands inside the processed
+    crop: they are labelled unknown (a hand labeller names their ground by its look),
+    and the ``--crop`` that leaves them out."""
+    r0, r1, c0, c1 = invalid_bands(valid, "top" if camera.upside_down else "bottom")
+    g0, g1, h0, h1 = geometry.row_start, geometry.row_stop, geometry.col_start, geometry.col_stop
+    crop = max(r0, g0), min(r1, g1), max(c0, h0), min(c1, h1)
+    if crop == (g0, g1, h0, h1) or not (crop[0] < crop[1] and crop[2] < crop[3]):
+        return []
+    h, w = valid.shape
+    cut = 1 - (crop[1] - crop[0]) * (crop[3] - crop[2]) / ((g1 - g0) * (h1 - h0))
+    return [f"  note: the depth camera measures little in {100 * cut:.0f} % of the processed part of this {w}x{h} frame "
+            f"(its invalid bands): those pixels are labelled unknown. To leave them out, give --crop {' '.join(map(str, crop))}"]
 
 
 def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> list[str]:
