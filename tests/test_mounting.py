@@ -1,6 +1,7 @@
 """A camera mounted upside down (rolled 180 deg): its frames are labelled turned
 upright, and every output lies on the frame as recorded."""
 
+import importlib.util
 import json
 from dataclasses import replace
 
@@ -139,3 +140,51 @@ def test_a_bag_of_an_upside_down_camera(tmp_path):
     for k in range(2):
         a, b = (read_label(tmp_path / x / "label" / f"frame{k:06d}.png") for x in ("a", "b"))
         assert (a == 1).mean() > 0.3 and np.array_equal(a, b[::-1, ::-1])
+
+
+def test_networks_see_an_upside_down_camera_upright(scenes, tmp_path):
+    """Training data, predictions and the ONNX engine turn an upside-down camera's
+    frames upright (so a network trained on upright cameras serves it), and the
+    predicted labels lie on the frames as recorded."""
+    torch = pytest.importorskip("torch")
+    from drivable.nets.checkpoint import checkpoint_meta, frame_inputs
+    from drivable.nets.config import DataConfig, TrainConfig
+    from drivable.nets.data import RGBDSegmentationDataset
+    from drivable.nets.models import build_model
+    from drivable.nets.predict import predict_label
+
+    frame = scenes[False][2]
+    rgb, depth = frame["rgb"], frame["depth_mm"]
+    cx, cy = D435.principal_point
+    hanging = replace(D435, cx=D435.width - 1 - cx, cy=D435.height - 1 - cy, upside_down=True)
+    g = default_geometry(D435)
+    config = TrainConfig(model="fastrgbd", width=0.25, data=DataConfig(size=(96, 160)))
+    a = frame_inputs(rgb, depth, size=(96, 160), depth_input="metric", camera=D435, geometry=g)
+    b = frame_inputs(rgb[::-1, ::-1].copy(), depth[::-1, ::-1].copy(), size=(96, 160), depth_input="metric", camera=hanging, geometry=g)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    torch.manual_seed(0)
+    model = build_model("fastrgbd", width=0.25).eval()
+    meta = checkpoint_meta(config, D435, g)
+    upright = predict_label(model, meta, rgb, depth, D435, g)
+    turned = predict_label(model, meta, rgb[::-1, ::-1].copy(), depth[::-1, ::-1].copy(), hanging, g)
+    assert len(np.unique(upright)) > 1 and np.array_equal(turned, upright[::-1, ::-1])
+    if importlib.util.find_spec("onnxruntime") is not None:  # (the robot's engine alike)
+        from drivable.nets.checkpoint import save_checkpoint
+        from drivable.nets.predict import export_onnx
+        from drivable.runtime import OnnxEngine
+
+        save_checkpoint(tmp_path / "m.pt", {**meta, "state_dict": model.state_dict()})
+        export_onnx(tmp_path / "m.pt", tmp_path / "m.onnx")
+        a, _ = OnnxEngine(tmp_path / "m.onnx", D435, g)(rgb, depth)
+        b, _ = OnnxEngine(tmp_path / "m.onnx", hanging, g)(rgb[::-1, ::-1].copy(), depth[::-1, ::-1].copy())
+        assert np.mean(a == upright) > 0.99 and np.array_equal(b, a[::-1, ::-1])
+    data, labels = tmp_path / "hanging", tmp_path / "labels"  # (what trains on labels of a hanging camera sees them upright)
+    assert main(["synth", "--n", "1", "--out", str(data), "--camera", "d435", "--mount", "wheelchair", "--upside-down", "--quiet"]) == 0
+    assert main(["label", str(data), "--out", str(labels), "--quiet"]) == 0
+    camera, geometry = read_camera_file(labels / "camera.json")
+    item = RGBDSegmentationDataset(data, labels, config=replace(config.data, augment=False), geometry=geometry, camera=camera)[0]
+    written = read_label(labels / "label" / "synth00000.png")
+    import cv2
+
+    expected = cv2.resize(written[::-1, ::-1], (160, 96), interpolation=cv2.INTER_NEAREST)
+    assert np.mean(item[2].numpy() == expected) > 0.98 and (expected == 1).mean() > 0.2

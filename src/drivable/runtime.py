@@ -106,13 +106,20 @@ class OnnxEngine:
         h, w = self.size
         g = self.geometry
         depth_mm = self.camera.depth_to_mm(depth_mm)
+        if self.camera.upside_down:  # (seen upright, as drivable's networks see every camera; the label turned back)
+            from .sslg.mounting import turned_half
+
+            rgb, depth_mm, g = turned_half(rgb), turned_half(depth_mm), g.turned()
         x = cv2.resize(g.crop(rgb), (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / np.float32(255.0)
         x = ((x - self.mean) / self.std).transpose(2, 0, 1)[None]
         d = cv2.resize(self._depth(g.crop(depth_mm)), (w, h), interpolation=cv2.INTER_NEAREST)[None, None]
         feeds = {"rgb": np.ascontiguousarray(x, np.float32), "depth": np.ascontiguousarray(d, np.float32)}
         logits = self.session.run(None, {n: feeds[n] for n in self.inputs})[0][0]
         up = cv2.resize(logits.transpose(1, 2, 0), (g.proc_width, g.proc_height), interpolation=cv2.INTER_LINEAR)
-        return up.argmax(axis=2).astype(np.uint8), {"model": self.name}
+        label = up.argmax(axis=2).astype(np.uint8)
+        if self.camera.upside_down:
+            label = cv2.flip(label, -1)
+        return label, {"model": self.name}
 
 
 def run_frames(

@@ -7,7 +7,9 @@ with ``torch.load(weights_only=True)``: tensors and plain containers only,
 nothing that could run code.
 
 The same :func:`frame_inputs` serves training data and prediction, so a
-network sees at run time exactly what it learnt from.
+network sees at run time exactly what it learnt from.  A camera mounted upside
+down has its frames turned upright first (:mod:`~drivable.sslg.mounting`): every
+network sees the ground at the bottom, whatever camera trained it.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import torch
 from ..dataset import DatasetError, write_bytes
 from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry, disparity_camera, normalised_depth
 from ..labels import CLASS_NAMES, N_CLASSES
+from ..sslg.mounting import turned_half
 from .config import DepthInput, TrainConfig, config_from_dict
 from .models import build_model
 
@@ -88,8 +91,11 @@ def frame_inputs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """A full-size frame in the label generator's crop, resized to the network's
     ``size`` (height, width): uint8 RGB (area average) and the float32 depth
-    channel (nearest neighbour, no mixing across depth edges)."""
+    channel (nearest neighbour, no mixing across depth edges); a camera mounted
+    ``upside_down``'s frame turned upright first."""
     h, w = size
+    if camera.upside_down:
+        rgb, depth_mm, camera, geometry = turned_half(rgb), turned_half(depth_mm), camera.upright(), geometry.turned()
     rgb_s = cv2.resize(geometry.crop(rgb), (w, h), interpolation=cv2.INTER_AREA)
     depth = depth_channel(geometry.crop(depth_mm), depth_input, camera, geometry)
     return rgb_s, cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
