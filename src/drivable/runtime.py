@@ -118,7 +118,9 @@ class OnnxEngine:
         up = cv2.resize(logits.transpose(1, 2, 0), (g.proc_width, g.proc_height), interpolation=cv2.INTER_LINEAR)
         label = up.argmax(axis=2).astype(np.uint8)
         if self.camera.upside_down:
-            label = cv2.flip(label, -1)
+            from .sslg.mounting import turned_half
+
+            label = turned_half(label)
         return label, {"model": self.name}
 
 

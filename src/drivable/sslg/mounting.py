@@ -24,6 +24,9 @@ from ..geometry import CameraModel, FrameGeometry, check_rgbd
 
 __all__ = ["turned_half", "upright_frame", "turned_back"]
 
+NEW_ARRAYS = frozenset({"label", "rgb"})
+"""What :func:`turned_back` turns into new arrays (written out, drawn on); the other
+maps become views."""
 UPRIGHT_MAPS = frozenset({"vdisparity", "steer_spread", "vdisparity_filtered", "enhanced_vdisparity"})
 """Maps over the upright frame's rows and the disparity, not over its pixels: left as they are."""
 
@@ -49,13 +52,14 @@ def upright_frame(rgb: np.ndarray, depth_mm: np.ndarray, camera: CameraModel,
     return turned_half(rgb), turned_half(depth_mm), camera.upright(), geometry.turned()
 
 
-def turned_back(result, shape: tuple[int, int] | None = None):
+def turned_back(result):
     """A result of a frame labelled upright (an ``SSLGResult`` or a
     ``BaselineResult``) turned back onto the frame as recorded, in place: every
-    map of the processing ``shape`` (default: the label's), those of its
-    prepared frame and of its ``maps``, the anomalies' boxes; the camera's roll
-    as mounted.  Returns ``result``."""
-    shape = result.label.shape if shape is None else tuple(shape)
+    map of the label's size, those of its prepared frame and of its ``maps``, the
+    anomalies' boxes; the camera's roll as mounted.  The label and the colour
+    image are new arrays, the other maps views of the upright ones (turning them
+    all cost 3 ms a frame here).  Returns ``result``."""
+    shape = result.label.shape
     _turn_fields(result, shape)
     h, w = shape
     for record in getattr(result, "anomalies", None) or ():
@@ -73,10 +77,10 @@ def _turn_fields(obj, shape: tuple[int, int]) -> None:
         if f.name in UPRIGHT_MAPS:
             continue
         if isinstance(value, np.ndarray) and value.shape[:2] == shape:
-            setattr(obj, f.name, turned_half(value))
+            setattr(obj, f.name, turned_half(value) if f.name in NEW_ARRAYS else value[::-1, ::-1])
         elif is_dataclass(value) and not isinstance(value, type) and f.name == "frame":
             _turn_fields(value, shape)
         elif isinstance(value, dict) and f.name == "maps":
             for k, v in value.items():
                 if k not in UPRIGHT_MAPS and isinstance(v, np.ndarray) and v.shape[:2] == shape:
-                    value[k] = turned_half(v)
+                    value[k] = v[::-1, ::-1]
