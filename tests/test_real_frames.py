@@ -77,3 +77,27 @@ def test_default_mode_reports_a_plausible_camera_pose(real_frames):
                 expected = "large" if h > 15 else "small" if h >= 5 else "low"
                 assert a["class"] == expected, a
                 assert 1.0 < a["distance_m"] < 6.5, a
+
+
+def test_the_real_frames_recorded_at_640x360(real_frames, gmrpd_dir):
+    """The D415 at 640x360 (a smaller stream; its camera and GMRPD's crop scaled by
+    half, processed at 640x480): the walkway's kerb, cut off where the smaller
+    image's trusted range ends, bounds the drivable area and is no anomaly."""
+    from dataclasses import replace
+
+    import cv2
+
+    from drivable.dataset import read_label
+    from drivable.geometry import D415, FrameGeometry
+
+    cx, cy = D415.principal_point
+    camera = replace(D415, fx=D415.fx / 2, width=640, height=360, cx=(cx + 0.5) / 2 - 0.5, cy=(cy + 0.5) / 2 - 0.5)
+    geometry = FrameGeometry(360, 640, 0, 345, 90, 550, 480, 640)  # (GMRPD's crop, halved)
+    acc = ConfusionAccumulator()
+    for name, f in real_frames.items():
+        small = [cv2.resize(a, (640, 360), interpolation=i) for a, i in ((f["rgb"], cv2.INTER_AREA), (f["depth"], cv2.INTER_NEAREST),
+                                                                       (read_label(gmrpd_dir / "label" / name), cv2.INTER_NEAREST))]
+        result = generate_label(small[0], small[1], params_for_mode("default"), camera, geometry)
+        acc.add(result.label, geometry.nearest_to_proc(small[2]), name=name)
+    frames = {k: round(v.miou, 3) for k, v in acc.frames.items()}
+    assert acc.scores().miou > 0.87 and min(frames.values()) > 0.8, (acc.scores().miou, frames)

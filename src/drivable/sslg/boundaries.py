@@ -113,13 +113,16 @@ def raised_structures(
     anomaly_height_mm: float = ANOMALY_HEIGHT_MM,
     max_footprint_mm: float = MAX_OBJECT_FOOTPRINT_MM,
     support_min_disparity: float | None = None,
+    region: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The raised structures (``anomaly_height_mm`` or more above the ground) split
     by their footprint on the ground; only the parts of objects in range by
     their own depth (disparity at least ``min_disparity``) are returned as objects.
 
     With ``support_min_disparity`` below it, the ground out to that disparity carries
-    objects too: a solid one resting on it stands (:func:`_ground_beyond`).
+    objects too: a solid one resting on it stands (:func:`_ground_beyond`).  With
+    ``region`` (the drivable area and the holes it encloses), a long structure that
+    touches only the region bounds it too.
 
     Returns
     -------
@@ -148,17 +151,15 @@ def raised_structures(
     check_map(height_mm, "height", shape)
     with np.errstate(invalid="ignore"):  # (beyond the range too: a wall runs on out of it)
         raised_full = (height_mm >= anomaly_height_mm) & ~drivable
-    none = np.zeros(shape, bool), np.zeros(shape, bool)
     raised, drivable_g, disparity_g = _pooled(raised_full), _pooled(drivable), _pooled(disparity)  # (disparity: the nearest)
     roi = bounding_slices(raised, margin=1)
-    if roi is None:
-        return none
-    n, comp, stats = _surface_components(raised, disparity_g, roi)
+    n, comp, stats = _surface_components(raised, disparity_g, roi) if roi is not None else (0, None, None)
     if n <= 1:
-        return none
+        return np.zeros(shape, bool), np.zeros(shape, bool)
     beyond = _ground_beyond(height_mm, disparity, drivable, support_min_disparity, min_disparity, anomaly_height_mm)
     long, standing = _split_by_footprint(comp, n, stats, disparity_g, drivable_g, lambda which: footprint_lengths(
-        comp, n, stats, disparity_g, plane, camera, geometry, which, pixel_step=GRID), max_footprint_mm, beyond)
+        comp, n, stats, disparity_g, plane, camera, geometry, which, pixel_step=GRID), max_footprint_mm, beyond,
+        None if region is None else _pooled(region))
     return _structure_masks(comp, stats, long, standing, raised_full, disparity, min_disparity)
 
 
@@ -226,18 +227,21 @@ def _full_size(grid: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 
 def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_footprint_mm: float,
-                        beyond: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                        beyond: np.ndarray | None = None, region: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per component: long (a boundary) and standing (an object on the drivable area,
-    or, solid, on the ground ``beyond`` it)."""
+    or, solid, on the ground ``beyond`` it).  A structure that touches only the
+    ``region`` the drivable area encloses (a kerb behind a band of unknown pixels,
+    cut off where the trusted range ends) bounds it when long, and stands nowhere."""
     sized = stats[:, cv2.CC_STAT_AREA] * GRID**2 >= MIN_STRUCTURE_PIXELS
     sized[0] = False
     contact, around = touching_counts(comp, n, drivable, np.ones(comp.shape, bool))
     big = sized & (contact > 0)  # (what does not touch the drivable area neither bounds it nor stands on it...)
     if beyond is not None:
         big |= sized & (touching_counts(comp, n, beyond, beyond)[0] > 0)
-    footprint = footprints(big)
+    enclosed = sized & ~big & (touching_counts(comp, n, region, region)[0] > 0) if region is not None else np.zeros(n, bool)
+    footprint = footprints(big | enclosed)
     at_border = _leaving_view(comp, n, stats, disparity, big & (footprint > BORDER_FOOTPRINT_MM) & (footprint <= max_footprint_mm))
-    long = big & ((footprint > max_footprint_mm) | (at_border & (footprint > BORDER_FOOTPRINT_MM)))
+    long = (big & ((footprint > max_footprint_mm) | (at_border & (footprint > BORDER_FOOTPRINT_MM)))) | (enclosed & (footprint > max_footprint_mm))
     standing = big & ~long & (contact >= MIN_GROUND_CONTACT * np.maximum(around, 1))
     at_side = (stats[:, 0] == 0) | (stats[:, 0] + stats[:, 2] == comp.shape[1])  # (its foot proves nothing: a hedge's end)
     standing |= _resting_on(comp, n, big & ~long & ~standing & ~at_side, drivable, np.zeros(n, bool))

@@ -246,7 +246,7 @@ def _drivable_by_plane(
     if params.boundaries:
         result.boundary, standing = raised_structures(height, frame.disparity, result.drivable, plane, camera, geometry,
                                                       min_disparity=d_min, anomaly_height_mm=params.anomaly_height_mm,
-                                                      support_min_disparity=d_depth)
+                                                      support_min_disparity=d_depth, region=region)
         region = (region | standing) & ~result.boundary
     result.anomaly_region = region
     result.drivable_label = region & (ground_disp > d_min)  # holes that are no anomaly: ground with missing depth
