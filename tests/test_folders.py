@@ -213,6 +213,8 @@ def test_info_names_the_depth_cameras_invalid_bands_and_a_crop_without_them(gmrp
     for name, crop in (("whole", ["0", "720", "0", "1280"]), ("banded", note)):
         out = tmp_path / name
         assert main(["label", str(gmrpd_dir), "--out", str(out), "--crop", *crop, "--quiet"]) == 0
+        said = capsys.readouterr().out  # (label says so too, from the first frame)
+        assert ("give --crop " + " ".join(note) in said) == (name == "whole")
         assert main(["evaluate", str(out), str(gmrpd_dir), "--json", str(tmp_path / f"{name}.json")]) == 0
         scores[name] = json.loads((tmp_path / f"{name}.json").read_text())["mean"]["iou"]
     assert scores["whole"] < 0.8 and scores["banded"] > 0.86

@@ -427,6 +427,22 @@ def _at_least_one(**values: float) -> None:
             raise UsageError(f"--{name} must be at least 1")
 
 
+def _note_invalid_bands(ref, choice) -> None:
+    """``drivable info``'s note on the first frame's invalid depth bands and a crop
+    without them (nothing where the frame cannot be read: the batch reports it)."""
+    from .dataset import DatasetError, read_frame
+    from .info import band_note
+
+    try:
+        rgb, depth = read_frame(ref)
+    except (DatasetError, OSError):
+        return
+    depth = choice.camera.depth_to_mm(depth)
+    if depth.shape == rgb.shape[:2] == choice.geometry.full_shape:
+        for line in band_note(choice.camera.valid_depth(depth), choice.camera, choice.geometry):
+            print(line.strip())
+
+
 def _cmd_label(args: argparse.Namespace) -> int:
     from .dataset import list_frames
     from .labelling import LabelJob, label_dataset, label_stream
@@ -442,6 +458,8 @@ def _cmd_label(args: argparse.Namespace) -> int:
     g = choice.geometry
     print(f"camera: {choice.camera.name} ({choice.source}); processing {g.crop_shape[1]}x{g.crop_shape[0]} "
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
+    if stream is None:
+        _note_invalid_bands(refs[0], choice)
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size,
                    ground_tracking=args.ground_tracking, depth_smoothing=args.depth_smoothing, method=getattr(args, "method", "sslg"))
     if stream is not None:

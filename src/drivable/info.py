@@ -17,7 +17,7 @@ from .cameras import CameraChoice
 from .dataset import FrameRef
 from .geometry import CameraModel
 
-__all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "invalid_bands", "HIGHEST_MOUNT_M"]
+__all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "invalid_bands", "band_note", "HIGHEST_MOUNT_M"]
 
 HIGHEST_MOUNT_M = 2.5
 """Above this a camera is not a wheelchair's or a ground robot's (the mountings tested
@@ -92,7 +92,7 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     if share < 0.2:
         lines.append(f"  warning: most depth lies outside the camera's range ({camera.min_depth_mm / 1000:g}-"
                      f"{camera.max_depth_mm / 1000:g} m): are the depth units right (--depth-scale MM_PER_UNIT)?")
-    lines += _band_hint(valid, camera, choice.geometry)
+    lines += band_note(valid, camera, choice.geometry)
     try:
         result = generate_label(rgb, depth_mm, params_for_mode("default"), camera, choice.geometry)
     except FrameError as exc:
@@ -146,7 +146,7 @@ def invalid_bands(valid: np.ndarray, ground_side: str = "bottom") -> tuple[int, 
     return (0, r1, c0, c1) if ground_side == "bottom" else (r0, valid.shape[0], c0, c1)
 
 
-def _band_hint(valid: np.ndarray, camera: CameraModel, geometry) -> list[str]:
+def band_note(valid: np.ndarray, camera: CameraModel, geometry) -> list[str]:
     """A note where the first frame's depth has invalid bands inside the processed
     crop: they are labelled unknown (a hand labeller names their ground by its look),
     and the ``--crop`` that leaves them out."""
