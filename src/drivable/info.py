@@ -15,7 +15,7 @@ import numpy as np
 
 from .cameras import CameraChoice
 from .dataset import FrameRef
-from .geometry import CameraModel
+from .geometry import CameraModel, FrameGeometry
 
 __all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "invalid_bands", "band_note", "HIGHEST_MOUNT_M"]
 
@@ -118,9 +118,9 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
 
 BAND_SHARE = 0.8
 """A column (or a row on the ground's side) with less valid depth than this share of
-the frame's median column (row) belongs to an invalid band of the depth camera (the
-D415's bands are ragged: at half the median, GMRPD's frames processed whole within
-the crop it gives score 82.0 mIoU; at 0.8, 88.4; whole, 75.5)."""
+the frame's median column (row) belongs to an invalid band of the depth camera.
+The D415's bands are ragged: GMRPD's frames score 75.5 mIoU processed whole, 82.0 in
+the crop that half the median gives for the first frame, 88.4 in the one 0.8 gives."""
 
 
 def invalid_bands(valid: np.ndarray, ground_side: str = "bottom") -> tuple[int, int, int, int]:
@@ -146,7 +146,7 @@ def invalid_bands(valid: np.ndarray, ground_side: str = "bottom") -> tuple[int, 
     return (0, r1, c0, c1) if ground_side == "bottom" else (r0, valid.shape[0], c0, c1)
 
 
-def band_note(valid: np.ndarray, camera: CameraModel, geometry) -> list[str]:
+def band_note(valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -> list[str]:
     """A note where the first frame's depth has invalid bands inside the processed
     crop: they are labelled unknown (a hand labeller names their ground by its look),
     and the ``--crop`` that leaves them out."""

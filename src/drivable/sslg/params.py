@@ -128,9 +128,9 @@ class SSLGParams:
     min_fallback_support: float = 0.1
     """The least share of the lower half of the view the 3-D fit's plane must
     explain to be taken: planes found on sampled scenes rolled up to 25 deg explain
-    0.44-1.0 of it, wrong ones (an upside-down camera taken as upright, the foot
-    of a wall) 0.005-0.03, and a frame without a trusted ground is labelled all
-    unknown rather than by a wrong one."""
+    0.44-1.0 of it, wrong ones (those of an upside-down camera taken as upright)
+    0.005-0.03, and a frame without a trusted ground is labelled all unknown rather
+    than by a wrong one."""
     plane_refine_mm: float = 0.0
     """Default mode: refit the line-seeded plane on the pixels within this many
     millimetres of it in metric height, and take the refit where it moves the
