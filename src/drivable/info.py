@@ -123,6 +123,12 @@ The D415's bands are ragged: GMRPD's frames score 75.5 mIoU processed whole, 82.
 the crop that half the median gives for the first frame, 88.4 in the one 0.8 gives."""
 
 
+MAX_BAND_SHARE = 0.15
+"""A band is at most this share of the frame's width (height) at each side: GMRPD's
+D415 has 5-9 % at its sides and 4 % at its bottom; a wider run of rows without depth
+is the sky or the far view (a camera upside down seen as upright), no band."""
+
+
 def invalid_bands(valid: np.ndarray, ground_side: str = "bottom") -> tuple[int, int, int, int]:
     """The part of a frame outside its depth camera's invalid bands: ``(row0, row1,
     col0, col1)`` (end exclusive), with the columns at either side and the rows at
@@ -130,15 +136,20 @@ def invalid_bands(valid: np.ndarray, ground_side: str = "bottom") -> tuple[int, 
     the other side is the sky's) that hold less than :data:`BAND_SHARE` of the
     median column's (row's) valid depth cut away.
 
-    >>> v = np.ones((10, 20), bool); v[:, :3] = False; v[8:] = False; v[:, 18:] = (np.arange(10) < 3)[:, None]
+    >>> v = np.ones((20, 40), bool); v[:, :3] = False; v[18:] = False; v[:, 37:] = (np.arange(20) < 3)[:, None]
     >>> invalid_bands(v)
-    (0, 8, 3, 18)
+    (0, 18, 3, 37)
+    >>> v[12:] = False  # (8 rows of 20: the sky or the far view, no band)
+    >>> invalid_bands(v)
+    (0, 20, 3, 37)
     """
     def inside(profile: np.ndarray) -> tuple[int, int]:
         low = profile < BAND_SHARE * np.median(profile)
         if low.all():
             return 0, profile.size
-        return int(np.argmin(low)), profile.size - int(np.argmin(low[::-1]))
+        start, end = int(np.argmin(low)), int(np.argmin(low[::-1]))  # (the low run at either end)
+        widest = int(MAX_BAND_SHARE * profile.size)  # (wider: the sky, or what lies beyond the range, not a band)
+        return (start if start <= widest else 0), profile.size - (end if end <= widest else 0)
 
     c0, c1 = inside(valid.mean(axis=0))
     rows = valid[:, c0:c1].mean(axis=1)
