@@ -107,9 +107,9 @@ class OnnxEngine:
         g = self.geometry
         depth_mm = self.camera.depth_to_mm(depth_mm)
         if self.camera.upside_down:  # (seen upright, as drivable's networks see every camera; the label turned back)
-            from .sslg.mounting import turned_half
+            from .sslg.mounting import upright_frame
 
-            rgb, depth_mm, g = turned_half(rgb), turned_half(depth_mm), g.turned()
+            rgb, depth_mm, _, g = upright_frame(rgb, depth_mm, self.camera, g)
         x = cv2.resize(g.crop(rgb), (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / np.float32(255.0)
         x = ((x - self.mean) / self.std).transpose(2, 0, 1)[None]
         d = cv2.resize(self._depth(g.crop(depth_mm)), (w, h), interpolation=cv2.INTER_NEAREST)[None, None]

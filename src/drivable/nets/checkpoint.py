@@ -26,7 +26,7 @@ import torch
 from ..dataset import DatasetError, write_bytes
 from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry, disparity_camera, normalised_depth
 from ..labels import CLASS_NAMES, N_CLASSES
-from ..sslg.mounting import turned_half
+from ..sslg.mounting import upright_frame
 from .config import DepthInput, TrainConfig, config_from_dict
 from .models import build_model
 
@@ -95,7 +95,7 @@ def frame_inputs(
     ``upside_down``'s frame turned upright first."""
     h, w = size
     if camera.upside_down:
-        rgb, depth_mm, camera, geometry = turned_half(rgb), turned_half(depth_mm), camera.upright(), geometry.turned()
+        rgb, depth_mm, camera, geometry = upright_frame(rgb, depth_mm, camera, geometry)
     rgb_s = cv2.resize(geometry.crop(rgb), (w, h), interpolation=cv2.INTER_AREA)
     depth = depth_channel(geometry.crop(depth_mm), depth_input, camera, geometry)
     return rgb_s, cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
