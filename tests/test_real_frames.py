@@ -101,3 +101,20 @@ def test_the_real_frames_recorded_at_640x360(real_frames, gmrpd_dir):
         acc.add(result.label, geometry.nearest_to_proc(small[2]), name=name)
     frames = {k: round(v.miou, 3) for k, v in acc.frames.items()}
     assert acc.scores().miou > 0.87 and min(frames.values()) > 0.8, (acc.scores().miou, frames)
+
+
+def test_frames_of_another_size_without_a_camera_keep_the_d415s_field_of_view(real_frames):
+    """GMRPD's frames brought to 640x360 with no camera given: the D415 is taken with
+    its field of view (its focal length halved), so the camera is found as high above
+    the ground as at full size (with the full size's 1367.7 px it was found half as high)."""
+    import cv2
+
+    from drivable.cameras import resolve_camera
+
+    choice = resolve_camera(None, frame_size=(640, 360))
+    assert choice.camera.fx == pytest.approx(1367.665 / 2) and "field of view" in choice.warning
+    for name, f in list(real_frames.items())[:3]:
+        full = generate_label(f["rgb"], f["depth"], params_for_mode("default")).camera_pose["height_m"]
+        small = [cv2.resize(a, (640, 360), interpolation=i) for a, i in ((f["rgb"], cv2.INTER_AREA), (f["depth"], cv2.INTER_NEAREST))]
+        result = generate_label(*small, params_for_mode("default"), choice.camera, choice.geometry)
+        assert result.camera_pose["height_m"] == pytest.approx(full, abs=0.01), name

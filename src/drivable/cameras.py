@@ -2,7 +2,8 @@
 
 A camera reaches ``drivable`` in one of these ways, each overriding the one before:
 
-1. the GMRPD D415 (the default);
+1. the GMRPD D415 (the default; for frames of another size, a camera of its field
+   of view, 50 deg across, known by that alone);
 2. a data folder's own ``camera.json`` or ``camera.yaml`` (or Open3D's
    ``camera_intrinsic.json``), picked up without flags; a TUM RGB-D folder (its
    ``rgb.txt`` and ``depth.txt``) is known as what it is: its Kinect's 525 px
@@ -366,14 +367,16 @@ def resolve_camera(
     resized = frame_size is not None and frame_size != (camera.width, camera.height)
     if not sized and (resized or {"fx", "fy", "cx", "cy"} & set(overrides)):
         # another camera than GMRPD's, known by its intrinsics only: nothing of the D415 but its
-        # focal length (when none is given) carries over
-        camera = CameraModel(fx=camera.fx, baseline_mm=None, noise=UNKNOWN_SENSOR_NOISE, max_depth_mm=UINT16_MAX_MM, name="custom")
+        # field of view (when no focal length is given) carries over
+        fx = camera.fx * frame_size[0] / camera.width if resized else camera.fx
+        camera = CameraModel(fx=fx, baseline_mm=None, noise=UNKNOWN_SENSOR_NOISE, max_depth_mm=UINT16_MAX_MM, name="custom")
     camera = camera_with(camera, **overrides)
     warning = ""
     if not sized and frame_size is not None and frame_size != (camera.width, camera.height):
-        if not overrides:
-            warning = (f"no camera given for {frame_size[0]}x{frame_size[1]} frames: assuming the D415's focal length "
-                       f"({camera.fx:.1f} px); give --camera FILE or --fx (heights and distances depend on it)")
+        if "fx" not in overrides:
+            across = math.degrees(2 * math.atan(frame_size[0] / (2 * camera.fx)))
+            warning = (f"no camera given for {frame_size[0]}x{frame_size[1]} frames: assuming the D415's field of view "
+                       f"({across:.0f} deg across: fx {camera.fx:.1f} px); give --camera FILE or --fx (heights and distances depend on it)")
         camera = camera_with(camera, width=int(frame_size[0]), height=int(frame_size[1]))
         if "cx" not in overrides and "cy" not in overrides:
             camera = replace(camera, cx=None, cy=None)
