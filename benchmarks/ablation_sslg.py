@@ -39,6 +39,7 @@ ROWS: list[tuple[str, str, dict]] = [
     ("default, one ground plane, no profile along the view (ground_profile=False)", "default", {"ground_profile": False}),
     ("default, missing depth counts as ground (evidence 0)", "default", {"missing_depth_evidence": 0.0}),
     ("default, missing depth counts as anomaly (evidence 1)", "default", {"missing_depth_evidence": 1.0}),
+    ("default, anomalies kept on hardly measured ground (min_measured_around=0)", "default", {"min_measured_around": 0.0}),
     ("default, anomalies not carried down to where they stand (anomaly_to_contact=False)", "default", {"anomaly_to_contact": False}),
     ("default, no hysteresis (anomaly_seed=None)", "default", {"anomaly_seed": None}),
     ("default, no 5x5 median on anomalies", "default", {"anomaly_median": 0}),

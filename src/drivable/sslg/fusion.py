@@ -14,7 +14,7 @@ from ..kernels import contact_walk
 from ..masks import bounding_slices, check_mask, hysteresis
 from . import matlab_compat as mc
 
-__all__ = ["fuse_anomaly_maps", "final_label", "extend_to_ground_contact"]
+__all__ = ["fuse_anomaly_maps", "final_label", "extend_to_ground_contact", "drop_unmeasured_anomalies"]
 
 
 def fuse_anomaly_maps(rgb_final: np.ndarray, depth_final: np.ndarray, *, alpha: float = 0.5) -> np.ndarray:
@@ -63,6 +63,54 @@ def final_label(
     label = drivable.view(np.uint8) * np.uint8(DRIVABLE)  # (UNKNOWN is 0: a product, a tenth of a masked assignment's time)
     label[anomaly] = ANOMALY
     return label, anomaly
+
+
+MEASURED_RING_PX = 7
+"""Width of the ring around an anomaly on which :func:`drop_unmeasured_anomalies`
+counts the measured depth (processing pixels: 1 % of a 640-pixel-wide frame)."""
+
+
+def drop_unmeasured_anomalies(anomaly: np.ndarray, measured: np.ndarray, ground_view: np.ndarray, *,
+                              min_share: float, ring_px: int = MEASURED_RING_PX) -> np.ndarray:
+    """The anomaly mask without its 8-connected components around which the depth
+    camera measured less than ``min_share`` of the ground in view.
+
+    A stereo camera's depth is sparse where its two views barely overlap (the
+    invalid bands at a frame's sides) and on surfaces it can hardly match; the
+    few depths it returns there are its weakest matches, and their heights are
+    noise, not objects.  An object on the ground stands on measured ground: the
+    ring of ``ring_px`` pixels around it, counted only where ``ground_view`` (the
+    trusted ground's part of the image: not the sky, not beyond the range) and
+    with the component's own pixels left out (a black or glossy object without
+    depth is found by its hole), is mostly ``measured``.  A component whose ring
+    holds no ground in view is kept.
+
+    Examples
+    --------
+    >>> a = np.zeros((30, 30), bool); a[5:9, 5:9] = True; a[20:24, 20:24] = True
+    >>> measured = np.ones((30, 30), bool); measured[14:, 14:] = False; measured[20:24, 20:24] = True
+    >>> kept = drop_unmeasured_anomalies(a, measured, np.ones((30, 30), bool), min_share=0.5)
+    >>> bool(kept[6, 6]), bool(kept[21, 21])
+    (True, False)
+    """
+    anomaly = check_mask(anomaly, "anomaly")
+    if not anomaly.any() or min_share <= 0:
+        return anomaly
+    roi = bounding_slices(anomaly, margin=ring_px)
+    a = anomaly[roi]
+    n, comp = cv2.connectedComponents(a.view(np.uint8), connectivity=8)
+    label_type = np.uint16 if n < 65536 else np.float32
+    near = cv2.dilate(comp.astype(label_type), np.ones((2 * ring_px + 1,) * 2, np.uint8))  # (the largest label within reach)
+    ring = (comp == 0) & (near > 0) & ground_view[roi]
+    around = np.bincount(near[ring].astype(np.int64), minlength=n)
+    seen = np.bincount(near[ring & measured[roi]].astype(np.int64), minlength=n)
+    stays = ~((around > 0) & (seen < min_share * around))
+    stays[0] = False
+    if stays[1:].all():
+        return anomaly
+    out = anomaly.copy()
+    out[roi] = stays[comp]
+    return out
 
 
 CONTACT_SIGMAS = 3.0

@@ -143,6 +143,12 @@ class SSLGParams:
     """Default mode: what colour alone makes an anomaly but the depth measures flat
     on the ground over more than 2 m (lane and crossing lines, tactile paving,
     long shadows) is a marking, not an anomaly (:mod:`~drivable.sslg.markings`)."""
+    min_measured_around: float = 0.0
+    """Default mode: an anomaly is kept only where the depth camera measured at
+    least this share of the ground in view around it
+    (:func:`~drivable.sslg.fusion.drop_unmeasured_anomalies`; 0 = every one).
+    On GMRPD's five frames processed whole, the false anomalies in the D415's
+    invalid bands had 0.06-0.48 of their ring measured, its objects 0.88-1.0."""
     anomaly_to_contact: bool = False
     """Default mode: an anomaly reaches down to where it meets the ground
     (:func:`~drivable.sslg.fusion.extend_to_ground_contact`): the part of an
@@ -215,6 +221,7 @@ DEFAULT = replace(
     plane_refine_mm=50.0,
     ground_profile=True,
     anomaly_to_contact=True,
+    min_measured_around=0.5,
 )
 
 MODES: dict[str, SSLGParams] = {"default": DEFAULT, "reference": REFERENCE, "paper": PAPER}

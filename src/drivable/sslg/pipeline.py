@@ -22,7 +22,7 @@ from .boundaries import drop_boundary_anomalies, raised_structures
 from .depth_anomaly import depth_anomaly_map, height_evidence, hole_components, plane_anomaly_region
 from .depth_smoothing import DepthSmoother
 from .drivable_area import anomaly_lines_mask, band_mask, drivable_from_line, drivable_from_plane
-from .fusion import extend_to_ground_contact, final_label, fuse_anomaly_maps
+from .fusion import drop_unmeasured_anomalies, extend_to_ground_contact, final_label, fuse_anomaly_maps
 from ..kernels import ground_and_height
 from .ground import (
     FIT_STRIDE, PROFILE_MIN_PIXELS, GroundPlane, fit_ground_plane, ground_profile, height_above_ground, plane_support, ransac_ground_plane, refine_metric,
@@ -331,6 +331,16 @@ def _unmark(result: SSLGResult, dropped: np.ndarray) -> None:
     result.label[dropped] = np.where(result.drivable_label[dropped], DRIVABLE, UNKNOWN)
 
 
+def _measured_only(result: SSLGResult, anomaly: np.ndarray, params: SSLGParams) -> np.ndarray:
+    """The anomaly mask without what stands on ground the depth camera hardly measured
+    (:func:`~drivable.sslg.fusion.drop_unmeasured_anomalies`)."""
+    ground_view = result.ground_disparity > (result.height_min_disparity or 0.0)
+    kept = drop_unmeasured_anomalies(anomaly, result.frame.disparity_int >= 0, ground_view, min_share=params.min_measured_around)
+    if kept is not anomaly:
+        _unmark(result, anomaly & ~kept)
+    return kept
+
+
 def _without_markings(result: SSLGResult, anomaly: np.ndarray, params: SSLGParams, view: CameraModel,
                       geometry: FrameGeometry) -> np.ndarray:
     """The anomaly mask without the markings on the ground (:mod:`~drivable.sslg.markings`)."""
@@ -459,6 +469,8 @@ def generate_label_prepared(
     _rgb_anomaly(result, params)
     timer.lap("rgb")
     anomaly = _fusion(result, params)
+    if params.min_measured_around > 0 and result.ground_disparity is not None:
+        anomaly = _measured_only(result, anomaly, params)
     if params.ground_markings and result.height_mm is not None:
         anomaly = _without_markings(result, anomaly, params, view, geometry)
     if params.anomaly_to_contact and result.ground_disparity is not None:
