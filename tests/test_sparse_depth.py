@@ -27,11 +27,11 @@ def scene():
 
 def test_what_stands_on_hardly_measured_ground_is_no_anomaly(scene):
     s, depth, box = scene
-    assert params_for_mode("default").min_measured_around == 0.5
+    assert params_for_mode("default").min_measured_around > 0  # (on by default)
     without = generate_label(s["rgb"], depth, params_for_mode("default", min_measured_around=0.0), D415, WHOLE).label
-    assert (without[:, 567:] == 2).sum() > 300  # (the band's noise, taken for objects)
+    assert (without[:, 571:] == 2).sum() > 300  # (the band's noise, taken for objects)
     label = generate_label(s["rgb"], depth, params_for_mode("default"), D415, WHOLE).label
-    assert not (label[:, 567:] == 2).any()  # (a ring's width into the band: none)
+    assert not (label[:, 571:] == 2).any()  # (beyond the reach of a ring from outside the band: none)
     assert (label[box] == 2).mean() > 0.99 and np.array_equal(label[:, :550], without[:, :550])
 
 
@@ -40,4 +40,18 @@ def test_an_object_without_depth_on_measured_ground_stays(scene):
     black = depth.copy()
     black[s["object_id"] == 1] = 0  # (a black or glossy object: no depth on it)
     label = generate_label(s["rgb"], black, params_for_mode("default"), D415, WHOLE).label
+    assert (label[box] == 2).mean() > 0.9
+
+
+def test_an_object_whose_edges_have_no_depth_stays(scene):
+    """A time-of-flight camera drops the mixed pixels at an object's edges (and a
+    stereo camera leaves an occlusion shadow beside it): the object stays."""
+    import cv2
+
+    s, depth, box = scene
+    rim = cv2.dilate((s["object_id"] == 1).astype(np.uint8), np.ones((13, 13), np.uint8)).astype(bool)
+    rim &= ~cv2.erode((s["object_id"] == 1).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    edged = depth.copy()
+    edged[rim] = 0  # (6 full-size pixels out from its outline, 2 in: 3 and 1 processed)
+    label = generate_label(s["rgb"], edged, params_for_mode("default"), D415, WHOLE).label
     assert (label[box] == 2).mean() > 0.9

@@ -67,11 +67,12 @@ def final_label(
 
 MEASURED_RING_PX = 7
 """Width of the ring around an anomaly on which :func:`drop_unmeasured_anomalies`
-counts the measured depth (processing pixels: 1 % of a 640-pixel-wide frame)."""
+counts the measured depth (processing pixels: 1 % of a 640-pixel-wide frame),
+3 pixels out from it."""
 
 
 def drop_unmeasured_anomalies(anomaly: np.ndarray, measured: np.ndarray, ground_view: np.ndarray, *,
-                              min_share: float, ring_px: int = MEASURED_RING_PX) -> np.ndarray:
+                              min_share: float, ring_px: int = MEASURED_RING_PX, gap_px: int = 3) -> np.ndarray:
     """The anomaly mask without its 8-connected components around which the depth
     camera measured less than ``min_share`` of the ground in view.
 
@@ -79,11 +80,13 @@ def drop_unmeasured_anomalies(anomaly: np.ndarray, measured: np.ndarray, ground_
     invalid bands at a frame's sides) and on surfaces it can hardly match; the
     few depths it returns there are its weakest matches, and their heights are
     noise, not objects.  An object on the ground stands on measured ground: the
-    ring of ``ring_px`` pixels around it, counted only where ``ground_view`` (the
-    trusted ground's part of the image: not the sky, not beyond the range) and
-    with the component's own pixels left out (a black or glossy object without
-    depth is found by its hole), is mostly ``measured``.  A component whose ring
-    holds no ground in view is kept.
+    ring of ``ring_px`` pixels around it, ``gap_px`` pixels out (a depth camera
+    loses the pixels at an object's edges: a time-of-flight camera drops its
+    mixed pixels, a stereo camera's occlusion shadow lies beside it) and counted
+    only where ``ground_view`` (the trusted ground's part of the image: not the
+    sky, not beyond the range), is mostly ``measured``; the component's own
+    pixels are not counted (a black or glossy object without depth is found by
+    its hole).  A component whose ring holds no ground in view is kept.
 
     Examples
     --------
@@ -96,12 +99,13 @@ def drop_unmeasured_anomalies(anomaly: np.ndarray, measured: np.ndarray, ground_
     anomaly = check_mask(anomaly, "anomaly")
     if not anomaly.any() or min_share <= 0:
         return anomaly
-    roi = bounding_slices(anomaly, margin=ring_px)
+    roi = bounding_slices(anomaly, margin=ring_px + gap_px)
     a = anomaly[roi]
     n, comp = cv2.connectedComponents(a.view(np.uint8), connectivity=8)
     label_type = np.uint16 if n < 65536 else np.float32
-    near = cv2.dilate(comp.astype(label_type), np.ones((2 * ring_px + 1,) * 2, np.uint8))  # (the largest label within reach)
-    ring = (comp == 0) & (near > 0) & ground_view[roi]
+    near = cv2.dilate(comp.astype(label_type), np.ones((2 * (gap_px + ring_px) + 1,) * 2, np.uint8))  # (the largest label within reach)
+    rim = cv2.dilate(a.view(np.uint8), np.ones((2 * gap_px + 1,) * 2, np.uint8)).view(bool)
+    ring = ~rim & (near > 0) & ground_view[roi]
     around = np.bincount(near[ring].astype(np.int64), minlength=n)
     seen = np.bincount(near[ring & measured[roi]].astype(np.int64), minlength=n)
     stays = ~((around > 0) & (seen < min_share * around))

@@ -148,7 +148,8 @@ class SSLGParams:
     least this share of the ground in view around it
     (:func:`~drivable.sslg.fusion.drop_unmeasured_anomalies`; 0 = every one).
     On GMRPD's five frames processed whole, the false anomalies in the D415's
-    invalid bands had 0.06-0.48 of their ring measured, its objects 0.88-1.0."""
+    invalid bands had 0.07-0.53 of their ring measured, its objects 0.97-1.0; the
+    426 true anomalies of 360 synthetic frames of six cameras 0.75 or more."""
     anomaly_to_contact: bool = False
     """Default mode: an anomaly reaches down to where it meets the ground
     (:func:`~drivable.sslg.fusion.extend_to_ground_contact`): the part of an
@@ -221,7 +222,7 @@ DEFAULT = replace(
     plane_refine_mm=50.0,
     ground_profile=True,
     anomaly_to_contact=True,
-    min_measured_around=0.5,
+    min_measured_around=0.67,
 )
 
 MODES: dict[str, SSLGParams] = {"default": DEFAULT, "reference": REFERENCE, "paper": PAPER}

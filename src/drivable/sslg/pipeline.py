@@ -469,12 +469,12 @@ def generate_label_prepared(
     _rgb_anomaly(result, params)
     timer.lap("rgb")
     anomaly = _fusion(result, params)
-    if params.min_measured_around > 0 and result.ground_disparity is not None:
-        anomaly = _measured_only(result, anomaly, params)
     if params.ground_markings and result.height_mm is not None:
         anomaly = _without_markings(result, anomaly, params, view, geometry)
     if params.anomaly_to_contact and result.ground_disparity is not None:
         anomaly = _to_ground_contact(result, anomaly, params, camera, view, geometry)
+    if params.min_measured_around > 0 and result.ground_disparity is not None:
+        anomaly = _measured_only(result, anomaly, params)
     timer.lap("fusion")
     result.anomalies = describe_anomalies(
         anomaly,
