@@ -30,8 +30,12 @@ def test_what_stands_on_hardly_measured_ground_is_no_anomaly(scene):
     assert params_for_mode("default").min_measured_around > 0  # (on by default)
     without = generate_label(s["rgb"], depth, params_for_mode("default", min_measured_around=0.0), D415, WHOLE).label
     assert (without[:, 571:] == 2).sum() > 300  # (the band's noise, taken for objects)
-    label = generate_label(s["rgb"], depth, params_for_mode("default"), D415, WHOLE).label
+    result = generate_label(s["rgb"], depth, params_for_mode("default"), D415, WHOLE)
+    label = result.label
     assert not (label[:, 571:] == 2).any()  # (beyond the reach of a ring from outside the band: none)
+    dropped = (without == 2) & (label != 2)
+    assert np.array_equal(result.unmeasured, dropped)  # (the frame's record says how much)
+    assert result.summary()["unmeasured_fraction"] == pytest.approx(dropped.mean(), abs=1e-5)
     assert (label[box] == 2).mean() > 0.99 and np.array_equal(label[:, :550], without[:, :550])
 
 

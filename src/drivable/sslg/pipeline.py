@@ -74,6 +74,9 @@ class SSLGResult:
     markings: np.ndarray | None = None
     """Default mode: the pixels that colour made anomalies and that were dropped as
     markings on the ground (:mod:`~drivable.sslg.markings`)."""
+    unmeasured: np.ndarray | None = None
+    """Default mode: the anomaly pixels dropped because the depth camera hardly
+    measured the ground around them (:func:`~drivable.sslg.fusion.drop_unmeasured_anomalies`)."""
     height_min_disparity: float | None = None
     """Default mode: the smallest disparity at which heights are trusted (the
     camera's depth range, or nearer where a high camera's height error reaches a
@@ -116,6 +119,8 @@ class SSLGResult:
             rec["ground_plane"] = {"a": p.a, "b": p.b, "c": p.c, "residual_px": residual}
         if self.markings is not None:  # (default mode: what colour alone made anomalies and lies flat, long, on the ground)
             rec["marking_fraction"] = round(float(np.count_nonzero(self.markings)) / self.label.size, 5)
+        if self.unmeasured is not None:  # (default mode: anomalies on ground the depth camera hardly measured)
+            rec["unmeasured_fraction"] = round(float(np.count_nonzero(self.unmeasured)) / self.label.size, 5)
         return rec
 
 
@@ -336,8 +341,8 @@ def _measured_only(result: SSLGResult, anomaly: np.ndarray, params: SSLGParams) 
     (:func:`~drivable.sslg.fusion.drop_unmeasured_anomalies`)."""
     ground_view = result.ground_disparity > (result.height_min_disparity or 0.0)
     kept = drop_unmeasured_anomalies(anomaly, result.frame.disparity_int >= 0, ground_view, min_share=params.min_measured_around)
-    if kept is not anomaly:
-        _unmark(result, anomaly & ~kept)
+    result.unmeasured = anomaly & ~kept if kept is not anomaly else np.zeros(anomaly.shape, bool)
+    _unmark(result, result.unmeasured)
     return kept
 
 
