@@ -218,3 +218,21 @@ def test_info_names_the_depth_cameras_invalid_bands_and_a_crop_without_them(gmrp
         assert main(["evaluate", str(out), str(gmrpd_dir), "--json", str(tmp_path / f"{name}.json")]) == 0
         scores[name] = json.loads((tmp_path / f"{name}.json").read_text())["mean"]["iou"]
     assert scores["banded"] > 0.86 and scores["whole"] < scores["banded"] - 0.05  # (88.4 and 81.2 mIoU)
+
+
+def test_info_measures_the_depth_noise_on_the_ground_and_warns_where_the_law_is_far_off(gmrpd_dir, tmp_path, capsys):
+    """A D435 known only by its focal length gets the D415's error law, 3.4x too
+    small: the ground's scatter says so and names the law it measured (the D435's:
+    11.2 mm at 1 m); with its preset, and on GMRPD's D415, no warning."""
+    assert main(["synth", "--n", "1", "--out", str(tmp_path / "d435"), "--camera", "d435", "--mount", "wheelchair", "--quiet"]) == 0
+    (tmp_path / "d435" / "camera.json").unlink()
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "d435"), "--fx", "446.80277"]) == 0
+    out = capsys.readouterr().out
+    measured = float(out.split("depth noise on the ground: ")[1].split(" mm")[0])
+    assert 9.0 < measured < 14.0 and f"give --depth-noise quadratic:{measured:.1f}" in out
+    assert main(["info", str(tmp_path / "d435"), "--camera", "d435"]) == 0
+    assert "noisier on the ground" not in capsys.readouterr().out
+    assert main(["info", str(gmrpd_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "depth noise on the ground: " in out and "noisier on the ground" not in out
