@@ -330,6 +330,22 @@ def test_squared_distance_is_the_same_in_numba_and_numpy():
     np.testing.assert_array_equal(x, y)  # (any number of channels, not only Lab's three)
 
 
+def test_lab_f_is_the_same_in_numba_and_numpy_and_the_cube_root_rounded():
+    rng = np.random.default_rng(18)
+    eps, slope, offset = np.float32((6 / 29) ** 3), np.float32(1 / (3 * (6 / 29) ** 2)), np.float32(4 / 29)
+    t = np.concatenate([rng.random(200_000, np.float32) * np.float32(1.1), rng.random(50_000, np.float32) * np.float32(0.02),
+                        np.array([0.0, eps, np.nextafter(eps, np.float32(1)), 1.0, 8.0, 27.0, 1e-30, 1e30, -1.0], np.float32)])
+    x, y = both(kernels._lab_f_loop, kernels._lab_f_numpy, t, eps, slope, offset)
+    np.testing.assert_array_equal(x, y)
+    cube_root = np.cbrt(t.astype(np.float64)).astype(np.float32)  # (the C library's float64 cube root, rounded)
+    above = t > eps
+    assert np.count_nonzero(x[above] != cube_root[above]) <= 2  # (float64's own last-place errors, near float32's ties)
+    np.testing.assert_array_equal(x[~above], t[~above] * slope + offset)  # (the toe in float32, as before)
+    assert x[t == 8.0][0] == 2.0 and x[t == 27.0][0] == 3.0
+    image = t[:3 * 40 * 50].reshape(40, 50, 3)
+    assert kernels.lab_f(image, eps, slope, offset).shape == (40, 50, 3)
+
+
 def test_lookup_u16_is_the_same_in_numba_and_numpy():
     from drivable.sslg.prepare import _matlab_disparity_table
 

@@ -28,7 +28,7 @@ import numpy as np
 
 __all__ = ["numba_enabled", "numba_switched", "warm_up", "ground_and_height", "lookup_depth", "row_histograms",
     "robust_plane_fit", "hough_votes", "clipped_inside", "median", "round_half_away", "ground_within", "closure_and_reach",
-    "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance",
+    "label_lookup", "rounded_disparity", "window_sums", "row_minmax", "squared_distance", "lab_f",
     "lookup_u16", "canny_maxima", "level_counts", "within_row_bands", "sparse_rows", "profile_walk", "ring_counts", "without_last_runs",
     "png_unfilter", "png_unfilter_compiled", "contact_walk", "alike_components", "rectangles_min"]
 
@@ -158,6 +158,7 @@ def warm_up() -> None:
     row_minmax(image)
     row_minmax(image, mask)
     squared_distance(np.ones((4, 4, 3), np.float32), np.ones((4, 4, 3), np.float32))
+    lab_f(np.ones((4, 4, 3), np.float32), 0.01, 7.8, 0.14)
     canny_maxima(np.ones((4, 4)), np.ones((4, 4)), np.ones((4, 4)), 0.1, 0.2)
     level_counts(np.ones((4, 4)), 63)
     within_row_bands(np.ones((4, 4), np.int32), np.zeros(4), np.ones(4))
@@ -1016,6 +1017,73 @@ def squared_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if a.shape != b.shape or a.ndim != 3:
         raise ValueError(f"squared_distance: two (H, W, C) images of one shape, got {a.shape} and {b.shape}")
     return _run(_squared_distance_loop, _squared_distance_numpy, a, b)
+
+
+# --- CIE Lab's cube root -------------------------------------------------------------------------
+
+
+_CBRT_MAGIC = 709921077
+"""A float32's bits divided by 3 plus this are the bits of a float32 within 3.2 % of its cube root."""
+
+
+def _lab_f_loop(t, eps, slope, offset):
+    flat = t.ravel()
+    out = np.empty(flat.size, np.float32)
+    bits = flat.view(np.uint32)
+    guess = out.view(np.uint32)
+    for i in range(flat.size):  # (the first guess, as bits: a loop of its own, that vectorises)
+        guess[i] = bits[i] // np.uint32(3) + np.uint32(_CBRT_MAGIC)
+    for i in range(flat.size):
+        v = flat[i]
+        x = np.float64(v)
+        y = np.float64(out[i])
+        y3 = y * y * y
+        y = y * (y3 + 2.0 * x) / (2.0 * y3 + x)
+        y3 = y * y * y
+        y = y * (y3 + 2.0 * x) / (2.0 * y3 + x)
+        y = y - (y * y * y - x) / (3.0 * (y * y))
+        out[i] = np.float32(y) if v > eps else v * slope + offset
+    return out.reshape(t.shape)
+
+
+def _lab_f_numpy(t, eps, slope, offset):
+    guess = (t.view(np.uint32) // np.uint32(3) + np.uint32(_CBRT_MAGIC)).view(np.float32)
+    x, y = t.astype(np.float64), guess.astype(np.float64)
+    twice_x, cube, step = x * 2.0, np.empty_like(x), np.empty_like(x)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # (inf and NaN input: NaN, as the loop)
+        for _ in range(2):  # (in place, the loop's operations in its order)
+            np.multiply(y, y, out=cube)
+            cube *= y
+            np.add(cube, twice_x, out=step)
+            y *= step
+            np.multiply(cube, 2.0, out=step)
+            step += x
+            y /= step
+        np.multiply(y, y, out=step)
+        np.multiply(step, y, out=cube)
+        cube -= x
+        step *= 3.0
+        cube /= step
+        y -= cube
+    return np.where(t > eps, y.astype(np.float32), t * slope + offset)
+
+
+def lab_f(t: np.ndarray, eps: float, slope: float, offset: float) -> np.ndarray:
+    """CIE Lab's ``f(t)``: the cube root of ``t`` above ``eps``, ``t * slope + offset``
+    (in float32) at or below it, of a float32 array of any shape.
+
+    The cube root is taken in float64 (two Halley steps and a Newton step from a
+    guess by the float32's bits) and rounded to float32: the same numbers on every
+    machine, where numpy's float32 ``cbrt`` is the C library's (one unit in the last
+    place off on a tenth of the values here, and slow: 12 ms for a 640x480 colour
+    image without AVX-512, where its vectorised one takes over).  Infinite or NaN
+    input gives NaN; negative input is ``eps``'s side of the toe (``eps`` > 0).
+
+    >>> lab_f(np.array([8.0, 0.001, 1.0], np.float32), 0.008856, 7.787, 0.137931).tolist()
+    [2.0, 0.14571800827980042, 1.0]
+    """
+    t = np.ascontiguousarray(t, dtype=np.float32)
+    return _run(_lab_f_loop, _lab_f_numpy, t, np.float32(eps), np.float32(slope), np.float32(offset))
 
 
 # --- a 16-bit image through a float64 table -------------------------------------------------------

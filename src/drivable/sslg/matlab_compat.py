@@ -18,7 +18,7 @@ import scipy.sparse as sp
 
 from ..masks import bounding_slices
 from ..kernels import (  # (round_half_away: MATLAB's round, shared with the kernels' numpy twins)
-    canny_maxima, hough_votes, label_lookup, level_counts, round_half_away, row_minmax, sparse_rows, window_sums,
+    canny_maxima, hough_votes, lab_f, label_lookup, level_counts, round_half_away, row_minmax, sparse_rows, window_sums,
 )
 
 __all__ = [
@@ -363,6 +363,5 @@ def rgb2lab(rgb: np.ndarray) -> np.ndarray:
         raise TypeError(f"rgb2lab expects uint8 RGB, got {rgb.dtype}")
     lin = cv2.LUT(rgb, _SRGB_LINEAR_LUT_F32)
     xyz = cv2.transform(lin, _XYZ_OVER_WHITE)
-    eps = np.float32((6 / 29) ** 3)
-    f = np.where(xyz > eps, np.cbrt(xyz), xyz * np.float32(1 / (3 * (6 / 29) ** 2)) + np.float32(4 / 29))
+    f = lab_f(xyz, (6 / 29) ** 3, 1 / (3 * (6 / 29) ** 2), 4 / 29)  # (the cube root rounded from float64)
     return cv2.transform(cv2.transform(f, _F_DIFFERENCES), _LAB_SCALES)  # (differences first, as MATLAB: grey has a = b = 0)
