@@ -1074,10 +1074,10 @@ def lab_f(t: np.ndarray, eps: float, slope: float, offset: float) -> np.ndarray:
 
     The cube root is taken in float64 (two Halley steps and a Newton step from a
     guess by the float32's bits) and rounded to float32: the same numbers on every
-    machine, where numpy's float32 ``cbrt`` is the C library's (one unit in the last
-    place off on a tenth of the values here, and slow: 12 ms for a 640x480 colour
-    image without AVX-512, where its vectorised one takes over).  Infinite or NaN
-    input gives NaN; negative input is ``eps``'s side of the toe (``eps`` > 0).
+    machine.  numpy's float32 ``cbrt`` is the C library's, one value at a time unless
+    the CPU has AVX-512 (12 ms for a 640x480 colour image on an AVX2 machine), and one
+    unit in the last place off on a tenth of the values there.  Infinite or NaN
+    input gives NaN; negative input takes the toe (``eps`` > 0).
 
     >>> lab_f(np.array([8.0, 0.001, 1.0], np.float32), 0.008856, 7.787, 0.137931).tolist()
     [2.0, 0.14571800827980042, 1.0]
