@@ -3,6 +3,7 @@ and mounting, against the exact labels.
 
     python benchmarks/cameras.py [--n 20] [--seed 3] [--workers 2] [--cameras d415 d435 ...] [--mounts ...]
                                  [--boundaries] [--markings] [--flat] [--upside-down] [--set FIELD=VALUE ...]
+                                 [--intrinsics-only generic|measured]
 
 For every camera preset and mounting range (wheelchair 0.3-0.5 m at 0-15 deg,
 robot 0.2-0.3 m at 0-15 deg, cart 0.8-1.5 m at 15-40 deg, and the wheelchair
@@ -34,10 +35,12 @@ from pathlib import Path  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from drivable.cameras import CAMERAS  # noqa: E402
+from drivable.cameras import CAMERAS, resolve_camera  # noqa: E402
+from drivable.dataset import list_frames  # noqa: E402
 from drivable.geometry import default_geometry  # noqa: E402
 from drivable.labelling import LabelJob, label_dataset  # noqa: E402
 from drivable.metrics import evaluate_folders  # noqa: E402
+from drivable.noise import calibrated_camera, folder_sample  # noqa: E402
 from drivable.sslg import params_for_mode  # noqa: E402
 from drivable.synth import SynthConfig, generate_dataset  # noqa: E402
 from drivable.synth.scene import ranges_for  # noqa: E402
@@ -52,7 +55,8 @@ MOUNTINGS = {
 
 
 def run(camera_name: str, mounting: str, n: int, seed: int, workers: int, root: Path, boundaries: bool = False,
-        flat: bool = False, markings: bool = False, params: dict | None = None, upside_down: bool = False) -> dict:
+        flat: bool = False, markings: bool = False, params: dict | None = None, upside_down: bool = False,
+        intrinsics_only: str | None = None) -> dict:
     camera = replace(CAMERAS[camera_name], upside_down=upside_down)
     mount, roll = MOUNTINGS[mounting]
     ranges = replace(ranges_for(camera, mount, roll_deg=roll), boundary_features=boundaries, ground_markings=markings)
@@ -61,7 +65,15 @@ def run(camera_name: str, mounting: str, n: int, seed: int, workers: int, root: 
     data, labels = root / f"{camera_name}-{mounting}", root / f"{camera_name}-{mounting}-labels"
     generate_dataset(data, n, seed, workers, SynthConfig(camera=camera, ranges=ranges), progress=False)
     t0 = time.perf_counter()
-    job = LabelJob(labels, "default", params=params_for_mode("default", **(params or {})), camera=camera, geometry=default_geometry(camera))
+    labelled_by, law = camera, None
+    if intrinsics_only:  # (as `drivable label DATA --fx FX` takes it: the frame size and focal length, nothing else)
+        labelled_by = resolve_camera(None, overrides={"fx": camera.fx, "upside_down": upside_down or None},
+                                     frame_size=(camera.width, camera.height)).camera
+        if intrinsics_only == "measured":
+            labelled_by, _ = calibrated_camera(labelled_by, folder_sample(list_frames(data), labelled_by), default_geometry(labelled_by))
+        law = f"{labelled_by.noise.sigma_mm(1000.0, labelled_by):.1f}, {labelled_by.max_depth_mm / 1000:.2f} m"
+    job = LabelJob(labels, "default", params=params_for_mode("default", **(params or {})), camera=labelled_by,
+                   geometry=default_geometry(labelled_by))
     outcomes = label_dataset(data, job, workers, progress=False)
     seconds = time.perf_counter() - t0
     scores = evaluate_folders(labels, data).pooled
@@ -76,7 +88,8 @@ def run(camera_name: str, mounting: str, n: int, seed: int, workers: int, root: 
             dp.append(abs(rec["camera"]["pitch_deg"] - truth["pitch_deg"]))
             if in_view:
                 dp_view.append(abs(rec["camera"]["pitch_deg"] - in_view["pitch_deg"]))
-    return {"scores": scores, "dh": dh, "dp": dp, "dp_view": dp_view, "methods": methods, "n": n, "ms": 1000 * seconds / n * workers}
+    return {"scores": scores, "dh": dh, "dp": dp, "dp_view": dp_view, "methods": methods, "n": n, "ms": 1000 * seconds / n * workers,
+            "law": law, "own_law": f"{camera.noise.sigma_mm(1000.0, camera):.1f}, {camera.max_depth_mm / 1000:.2f} m"}
 
 
 def _value(text: str) -> object:
@@ -101,6 +114,9 @@ def main() -> None:
     ap.add_argument("--flat", action="store_true", help="a flat ground (no undulation, no change of slope): the pose is exact")
     ap.add_argument("--markings", action="store_true", help="scenes with lane lines, tactile paving strips, crossing bands painted on the walkway")
     ap.add_argument("--upside-down", action="store_true", help="every camera mounted upside down (rolled 180 deg)")
+    ap.add_argument("--intrinsics-only", choices=["generic", "measured"], default=None,
+                    help="label as a camera known by its focal length alone (the frames' size, --fx): with the generic error law "
+                         "and range, or with those `drivable label` measures on the frames (drivable.noise)")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="default mode with these parameters changed (e.g. ground_markings=false), to measure a choice")
     args = ap.parse_args()
@@ -108,10 +124,11 @@ def main() -> None:
     params = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
     extra = (", with boundary features" if args.boundaries else "") + (", flat ground" if args.flat else "")
     extra += (", with markings" if args.markings else "") + (", cameras upside down" if args.upside_down else "") + "".join(f", {k}={v}" for k, v in params.items())
+    extra += f", known by the focal length alone, {args.intrinsics_only} error law" if args.intrinsics_only else ""
     print(f"{args.n} synthetic frames per row (seed {args.seed}{extra}); default mode against the exact labels\n")
     print("| camera | mounting | mIoU | anomaly IoU | ground found | by 3-D fit | height error cm (mean / max) | pitch error deg (mean / max) "
-          "| pitch error to the ground in view (mean / max) | ms/frame |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| pitch error to the ground in view (mean / max) | ms/frame |" + (" error law mm at 1 m, range (the preset's) |" if args.intrinsics_only else ""))
+    print("|---|---|---|---|---|---|---|---|---|---|" + ("---|" if args.intrinsics_only else ""))
     with tempfile.TemporaryDirectory() as tmp:
         root = args.keep or Path(tmp)
         for cam in args.cameras:
@@ -119,7 +136,7 @@ def main() -> None:
                 if mounting == "gmrpd" and cam != "d415":
                     continue
                 r = run(cam, mounting, args.n, args.seed, args.workers, root, args.boundaries, args.flat, args.markings, params,
-                         args.upside_down)
+                         args.upside_down, args.intrinsics_only)
                 s = r["scores"]
                 found = len(r["dh"]) / r["n"]
                 fit3d = r["methods"].get("plane-fit-3d", 0) / r["n"]
@@ -127,7 +144,8 @@ def main() -> None:
                 dp = f"{np.mean(r['dp']):.2f} / {np.max(r['dp']):.2f}" if r["dp"] else "-"
                 dpv = f"{np.mean(r['dp_view']):.2f} / {np.max(r['dp_view']):.2f}" if r["dp_view"] else "-"
                 print(f"| {cam} | {mounting} | {100 * s.miou:.1f} | {100 * s.classes['anomaly'].iou:.1f} | {100 * found:.0f} % "
-                      f"| {100 * fit3d:.0f} % | {dh} | {dp} | {dpv} | {r['ms']:.0f} |", flush=True)
+                      f"| {100 * fit3d:.0f} % | {dh} | {dp} | {dpv} | {r['ms']:.0f} |"
+                      + (f" {r['law']} ({r['own_law']}) |" if args.intrinsics_only else ""), flush=True)
 
 
 if __name__ == "__main__":

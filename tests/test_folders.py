@@ -230,7 +230,7 @@ def test_info_measures_the_depth_noise_on_the_ground_and_warns_where_the_law_is_
     assert main(["info", str(tmp_path / "d435"), "--fx", "446.80277"]) == 0
     out = capsys.readouterr().out
     measured = float(out.split("depth noise on the ground: ")[1].split(" mm")[0])
-    assert 9.0 < measured < 14.0 and f"give --depth-noise quadratic:{measured:.1f}" in out
+    assert 9.0 < measured < 14.0 and f"label measures it on a few frames and takes the law it measures, as --depth-noise quadratic:{measured:.1f}" in out
     assert main(["info", str(tmp_path / "d435"), "--camera", "d435"]) == 0
     assert "noisier on the ground" not in capsys.readouterr().out
     assert main(["info", str(gmrpd_dir)]) == 0

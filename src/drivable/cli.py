@@ -443,6 +443,50 @@ def _note_invalid_bands(ref, choice) -> None:
             print(line.strip())
 
 
+NOISE_SAMPLE_EVERY = 10
+"""A bag's depth is measured on every 10th of its first frames (a third of a second
+apart at 30 fps), not on five nearly equal ones."""
+
+
+def _calibrated(args: argparse.Namespace, choice, refs=None):
+    """The camera with the depth error and range its frames show where only its
+    intrinsics are known and default mode labels them (:mod:`drivable.noise`), each
+    unless its flag gives it; ``refs``: a folder's frames, else the bag's first ones
+    are read (a stream of its own)."""
+    from .noise import SAMPLE_FRAMES, calibrated_camera, folder_sample, noise_unknown
+
+    error_law, depth_range = args.depth_noise is None, args.max_depth_mm is None
+    if getattr(args, "method", "sslg") != "sslg" or getattr(args, "mode", None) != "default" \
+            or not noise_unknown(choice.camera) or not (error_law or depth_range):
+        return choice
+    if refs is not None:
+        sample = folder_sample(refs, choice.camera, SAMPLE_FRAMES)
+    else:
+        sample = ((f.rgb, f.depth_mm) for f in _open_bag(args).selected(
+            every=args.every * NOISE_SAMPLE_EVERY, start_s=args.start, end_s=args.end, max_frames=SAMPLE_FRAMES))
+    camera, found = calibrated_camera(choice.camera, sample, choice.geometry, error_law=error_law, depth_range=depth_range)
+    if found.range_mm is not None:
+        print(f"depth range measured: the frames looked at hold no depth beyond {found.range_mm / 1000:.2f} m, nearer than a "
+              f"camera known by its intrinsics alone is trusted out to: taken as its range, --max-depth-mm {found.range_mm:g} "
+              "(--max-depth-mm gives another)")
+    measured = found.noise
+    if error_law and measured is None:
+        print("depth noise: too little drivable ground in the frames looked at to measure it; the generic error law of a "
+              "camera known by its intrinsics alone is kept (--depth-noise gives the camera's)")
+    elif error_law:
+        said = (f"depth noise measured on the ground of {measured.frames} frame{'s' if measured.frames > 1 else ''}: "
+                f"{measured.measured_mm:.1f} mm at 1 m, {measured.ratio:.1f}x the generic law of a camera known by its intrinsics "
+                f"alone ({measured.law_mm:.1f} mm)")
+        if found.law_mm is None:
+            print(said + "; that law is kept (--depth-noise gives the camera's)")
+        else:
+            print(said + f"; measured again with the law it gave: {found.law_mm:g} mm. Labelling with --depth-noise "
+                         f"quadratic:{found.law_mm:g} (--depth-noise or the camera's preset, --camera, choose another)")
+    if camera is choice.camera:
+        return choice
+    return replace(choice, camera=camera, source=choice.source + ", its depth measured on its frames")
+
+
 def _cmd_label(args: argparse.Namespace) -> int:
     from .dataset import list_frames
     from .labelling import LabelJob, label_dataset, label_stream
@@ -460,6 +504,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
     if stream is None:
         _note_invalid_bands(refs[0], choice)
+    choice = _calibrated(args, choice, None if stream is not None else refs)
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size,
                    ground_tracking=args.ground_tracking, depth_smoothing=args.depth_smoothing, method=getattr(args, "method", "sslg"))
     if stream is not None:

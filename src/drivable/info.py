@@ -16,6 +16,7 @@ import numpy as np
 from .cameras import CameraChoice
 from .dataset import FrameRef
 from .geometry import CameraModel, FrameGeometry
+from .noise import NOISIER_THAN_LAW, ground_noise, noise_unknown
 
 __all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "invalid_bands", "band_note", "ground_noise", "HIGHEST_MOUNT_M"]
 
@@ -117,50 +118,6 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     return lines + turned, True
 
 
-NOISE_BINS_M = ((0.5, 1.5), (1.5, 2.5), (2.5, 4.0), (4.0, 6.0))
-"""Distance bins in which :func:`ground_noise` measures the ground's scatter (each
-needs ``NOISE_MIN_PIXELS`` drivable pixels)."""
-NOISE_MIN_PIXELS = 500
-NOISIER_THAN_LAW = 2.5
-"""``info`` warns where the ground's measured depth error is this many times the
-camera's error law.  In single distance bins of 5 synthetic frames each, the
-measurement gave 0.9-1.4 times the law of the D415, D435 and D455 presets (ZED 2:
-0.9-2.3, its nearest bin the highest; Kinect 1.6-2.9 times its small 0.056 px, where
-the ground's own roughness shows); on GMRPD's real ground 0.8-3.3 times the D415's
-law, 1.1-1.9 as a frame's median.  A D435 taken with the D415's law (as a camera
-known only by its intrinsics is) measures 3.4-3.6 times that law."""
-
-
-def ground_noise(result, camera: CameraModel, geometry: FrameGeometry) -> tuple[float, float] | None:
-    """The depth error on the drivable ground of a labelled frame, measured and as
-    the camera's error law has it: ``(measured, law)``, millimetres at 1 m as a
-    law growing with the square of the distance (Eq. 4 differentiated:
-    ``sigma_Z = Z^2 sigma_d / (f b)``), the median over ``NOISE_BINS_M``; None
-    where too little ground is drivable.  In each bin the scatter is the robust
-    sigma (1.4826 MAD) of the pixels' disparity about the fitted ground's."""
-    from .geometry import disparity_camera
-
-    view = disparity_camera(camera, geometry)
-    if result.drivable is None or result.ground_disparity is None:
-        return None
-    disparity, ground = result.frame.disparity, result.ground_disparity
-    on = result.drivable & np.isfinite(disparity) & (ground > 0)
-    residual, z_mm = disparity[on] - ground[on], view.fb / ground[on]
-    measured, law = [], []
-    for lo, hi in NOISE_BINS_M:
-        inside = (z_mm >= 1000 * lo) & (z_mm < 1000 * hi)
-        if np.count_nonzero(inside) < NOISE_MIN_PIXELS:
-            continue
-        r = residual[inside]
-        sigma_d = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-        z = float(np.median(z_mm[inside]))
-        measured.append(z * z * sigma_d / view.fb / (z / 1000) ** 2)
-        law.append(float(camera.noise.sigma_mm(z, camera)) / (z / 1000) ** 2)
-    if not measured:
-        return None
-    return float(np.median(measured)), float(np.median(law))
-
-
 def _noise_lines(result, camera: CameraModel, geometry: FrameGeometry) -> list[str]:
     noise = ground_noise(result, camera, geometry)
     if noise is None:
@@ -169,9 +126,13 @@ def _noise_lines(result, camera: CameraModel, geometry: FrameGeometry) -> list[s
     lines = [f"  depth noise on the ground: {measured:.1f} mm at 1 m, growing with the distance squared "
              f"(measured on the drivable area; the camera's error law: {law:.1f} mm)"]
     if law > 0 and measured > NOISIER_THAN_LAW * law:
+        if noise_unknown(camera):  # (label measures it itself on a few frames and takes it)
+            advice = ("label measures it on a few frames and takes the law it measures, as --depth-noise "
+                      f"quadratic:{measured:.1f} would (the camera's preset, --camera, gives its own)")
+        else:
+            advice = f"give --depth-noise quadratic:{measured:.1f} (or the camera's preset, --camera)"
         lines.append(f"  warning: the depth is {measured / law:.1f}x noisier on the ground than the camera's error law says, so the "
-                     f"ground is trusted too far and its noise becomes anomalies: give --depth-noise quadratic:{measured:.1f} "
-                     "(or the camera's preset, --camera)")
+                     f"ground is trusted too far and its noise becomes anomalies: {advice}")
     return lines
 
 

@@ -1,0 +1,90 @@
+"""The depth camera's error measured on the ground of its frames (drivable.noise):
+``label`` takes it for a camera known by its intrinsics alone."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from drivable.cameras import CAMERAS, resolve_camera
+from drivable.cli import main
+from drivable.dataset import image_size, list_frames
+from drivable.geometry import UNKNOWN_SENSOR_NOISE, default_geometry
+from drivable.noise import NOISIER_THAN_LAW, calibrated_camera, folder_sample, measure_noise, noise_unknown
+
+D435 = CAMERAS["d435"]
+D435_AT_1M = D435.noise.sigma_mm(1000.0, D435)  # (its error law: 11.2 mm at 1 m)
+
+
+@pytest.fixture(scope="module")
+def d435_cart(tmp_path_factory):
+    """Six frames of a D435 on a cart (0.8-1.5 m up, pitched 15-40 deg), its camera file removed."""
+    root = tmp_path_factory.mktemp("noise") / "cart"
+    assert main(["synth", "--n", "6", "--out", str(root), "--camera", "d435", "--mount", "cart", "--quiet"]) == 0
+    (root / "camera.json").unlink()
+    return root
+
+
+def _miou(labels, data, tmp_path) -> float:
+    scores = tmp_path / f"{labels.name}.json"
+    assert main(["evaluate", str(labels), str(data), "--json", str(scores)]) == 0
+    return json.loads(scores.read_text())["mean"]["iou"]
+
+
+def test_label_takes_the_noise_measured_on_the_ground_of_a_camera_known_by_its_focal_length(d435_cart, tmp_path, capsys):
+    """Known by its focal length alone, a D435 gets the generic law, 3.4x too small:
+    its far ground's noise became anomalies (22 mIoU on 12 such frames).  Measured
+    on the ground of five of its frames, then again with the law that gave, the law
+    comes out within 10 % of the D435's, is recorded with the labels, and the
+    labels come out nearly as good as with the D435's preset."""
+    capsys.readouterr()
+    assert main(["label", str(d435_cart), "--out", str(tmp_path / "measured"), "--fx", str(D435.fx), "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "depth noise measured on the ground of 5 frames" in said and "Labelling with --depth-noise quadratic:" in said
+    law = float(said.split("Labelling with --depth-noise quadratic:")[1].split()[0])
+    assert abs(law - D435_AT_1M) < 0.1 * D435_AT_1M
+    recorded = json.loads((tmp_path / "measured" / "camera.json").read_text())["camera"]["noise"]
+    assert recorded["kind"] == "quadratic" and recorded["quadratic_mm_per_m2"] == law
+    generic = f"quadratic:{UNKNOWN_SENSOR_NOISE.quadratic_mm_per_m2}"  # (the law as before: given, it is not measured)
+    assert main(["label", str(d435_cart), "--out", str(tmp_path / "generic"), "--fx", str(D435.fx), "--depth-noise", generic, "--quiet"]) == 0
+    assert "depth noise measured" not in capsys.readouterr().out
+    assert main(["label", str(d435_cart), "--out", str(tmp_path / "preset"), "--camera", "d435", "--quiet"]) == 0
+    assert "depth noise measured" not in capsys.readouterr().out  # (a preset has its own law)
+    measured, generic, preset = (_miou(tmp_path / name, d435_cart, tmp_path) for name in ("measured", "generic", "preset"))
+    assert measured > generic + 0.3 and measured > preset - 0.06  # (63.8, 21.5, 67.0: a cart's trusted ground ends
+    # about where its view of the ground begins, and 10.5 mm trusts it too far, 12 mm too near)
+
+
+def test_the_first_measurement_is_low_and_the_second_settles(d435_cart):
+    """Under the generic law the noisiest ground pixels are more than 5 cm off, no
+    drivable ground, so the first measurement comes out low; the second, under the
+    law the first gave, is within a few per cent of the camera's."""
+    refs = list_frames(d435_cart)
+    camera = resolve_camera(d435_cart, overrides={"fx": D435.fx}, frame_size=image_size(refs[0].rgb)).camera
+    assert noise_unknown(camera) and not noise_unknown(D435)
+    geometry = default_geometry(camera)
+    frames = list(folder_sample(refs, camera))
+    assert len(frames) == 5
+    first = measure_noise(frames, camera, geometry)
+    assert first.noisier and first.ratio > NOISIER_THAN_LAW and first.measured_mm < D435_AT_1M
+    measured, found = calibrated_camera(camera, frames, geometry)
+    assert found.noise == first and found.law_mm == measured.noise.quadratic_mm_per_m2
+    assert abs(found.law_mm - D435_AT_1M) < abs(first.measured_mm - D435_AT_1M)
+    assert found.range_mm is None and measured.max_depth_mm == camera.max_depth_mm  # (it sees farther than it is trusted)
+
+
+def test_gmrpds_d415_known_by_its_focal_length_keeps_the_generic_law(gmrpd_dir, tmp_path, capsys):
+    """The generic law is the D415's own at its full size: measured on GMRPD's real
+    ground it comes out under 2.5x of it (0.6x), and is kept.
+    GMRPD's own camera is not measured, nor is a camera in reference mode."""
+    capsys.readouterr()
+    assert main(["label", str(gmrpd_dir), "--out", str(tmp_path / "fx"), "--fx", "1367.665", "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "depth noise measured on the ground of 5 frames" in said and "that law is kept" in said
+    ratio = float(said.split(" mm at 1 m, ")[1].split("x the generic law")[0])
+    assert 0.3 < ratio < NOISIER_THAN_LAW  # (0.6: its errors are alike over more than 16 pixels)
+    assert main(["label", str(gmrpd_dir), "--out", str(tmp_path / "own"), "--quiet"]) == 0
+    assert "depth noise measured" not in capsys.readouterr().out
+    assert main(["label", str(gmrpd_dir), "--out", str(tmp_path / "reference"), "--fx", "1367.665", "--mode", "reference", "--quiet"]) == 0
+    assert "depth noise measured" not in capsys.readouterr().out  # (reference mode reads no error law)
