@@ -76,7 +76,7 @@ def test_the_first_measurement_is_low_and_the_second_settles(d435_cart):
 
 def test_gmrpds_d415_known_by_its_focal_length_keeps_the_generic_law(gmrpd_dir, tmp_path, capsys):
     """The generic law is the D415's own at its full size: measured on GMRPD's real
-    ground it comes out under 2.5x of it (0.6x), and is kept.
+    ground it comes out under 1.5x of it (0.6x), and is kept.
     GMRPD's own camera is not measured, nor is a camera in reference mode."""
     capsys.readouterr()
     assert main(["label", str(gmrpd_dir), "--out", str(tmp_path / "fx"), "--fx", "1367.665", "--quiet"]) == 0

@@ -68,9 +68,12 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
     g.add_argument("--depth-scale", type=float, default=None, metavar="MM_PER_UNIT",
                    help="millimetres per depth unit: 1 (mm), 3.90625 (metres*256), 0.2 (TUM, 5000 per metre)")
     g.add_argument("--min-depth-mm", type=float, default=None, help="depth nearer than this is invalid")
-    g.add_argument("--max-depth-mm", type=float, default=None, help="depth beyond this is invalid")
+    g.add_argument("--max-depth-mm", type=float, default=None,
+                   help="depth beyond this is invalid (label, for a camera known by its intrinsics alone: the farthest depth "
+                        "five of its frames hold, where nearer than its ground is trusted)")
     g.add_argument("--depth-noise", default=None, metavar="SPEC",
-                   help="the sensor's depth error: stereo:PX (needs --baseline), quadratic:MM_AT_1M, tof:MM[,SHARE], lidar:MM, none")
+                   help="the sensor's depth error: stereo:PX (needs --baseline), quadratic:MM_AT_1M, tof:MM[,SHARE], lidar:MM, none "
+                        "(label, for a camera known by its intrinsics alone: measured on the ground of five of its frames)")
     g.add_argument("--upside-down", action="store_const", const=True, default=None,
                    help="the camera is mounted upside down (rolled 180 deg): frames are labelled turned upright, "
                         "the outputs lie on the frames as recorded")

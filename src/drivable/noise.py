@@ -40,12 +40,14 @@ undulation hardly changes over the distance, while about the fitted ground it sh
 as depth error, the more the lower the camera (a ZED 2 on a robot, 6.5 mm at 1 m:
 9.9 about the ground, 6.4 between pixels 16 apart; a D435, 11.2: 10.5-10.6; a D415,
 3.3: 3.2; a D455, 3.9: 3.9)."""
-NOISIER_THAN_LAW = 2.5
+NOISIER_THAN_LAW = 1.5
 """The measured error must be this many times the camera's law to be taken instead
-of it (and ``info`` warns from here).  A D435 taken with the D415's law (as a camera
-known only by its intrinsics is) measures 3 times that law, and the Kinect's small
-law (0.056 px, 1.4 mm at 1 m) measures 3.1 mm, the depth's millimetre steps and the
-ground's roughness: under the D415's 3.3, and kept."""
+of it (and ``info`` warns from here).  Measured on synthetic frames at their own
+laws it comes out 0.94-1.05 times them (the D435's realised noise, 10.6 mm at 1 m for
+its 11.2), on GMRPD's real ground 0.6 times the D415's; the Kinect's small law (1.4
+mm at 1 m) measures 3.1, the depth's millimetre steps and the ground's roughness,
+under the generic 3.3 and kept.  Taken with the generic law (as a camera known only
+by its intrinsics is), a D435 measures 2.9 times it, a ZED 2 1.9 times."""
 SAMPLE_FRAMES = 5
 """Frames, spread over a folder (a bag's first ones), on which ``label`` measures the
 depth of a camera known only by its intrinsics; the median of theirs is taken."""
