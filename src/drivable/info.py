@@ -16,9 +16,9 @@ import numpy as np
 from .cameras import CameraChoice
 from .dataset import FrameRef
 from .geometry import CameraModel, FrameGeometry
-from .noise import NOISIER_THAN_LAW, ground_noise, noise_unknown
+from .noise import NoiseMeasurement, ground_noise, noise_unknown
 
-__all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "invalid_bands", "band_note", "ground_noise", "HIGHEST_MOUNT_M"]
+__all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "invalid_bands", "band_note", "HIGHEST_MOUNT_M"]
 
 HIGHEST_MOUNT_M = 2.5
 """Above this a camera is not a wheelchair's or a ground robot's (the mountings tested
@@ -125,7 +125,7 @@ def _noise_lines(result, camera: CameraModel, geometry: FrameGeometry) -> list[s
     measured, law = noise
     lines = [f"  depth noise on the ground: {measured:.1f} mm at 1 m, growing with the distance squared "
              f"(measured on the drivable area; the camera's error law: {law:.1f} mm)"]
-    if law > 0 and measured > NOISIER_THAN_LAW * law:
+    if law > 0 and NoiseMeasurement(measured, law, 1).noisier:  # (the rule label takes a measured law by; none: no law to compare)
         if noise_unknown(camera):  # (label measures it itself on a few frames and takes it)
             advice = ("label measures it on a few frames and takes the law it measures, as --depth-noise "
                       f"quadratic:{measured:.1f} would (the camera's preset, --camera, gives its own)")
