@@ -4,14 +4,19 @@
 from __future__ import annotations
 
 import json
+import shutil
 
+import cv2
+import numpy as np
 import pytest
 
 from drivable.cameras import CAMERAS, resolve_camera
 from drivable.cli import main
 from drivable.dataset import image_size, list_frames
 from drivable.geometry import UNKNOWN_SENSOR_NOISE, default_geometry
-from drivable.noise import NOISIER_THAN_LAW, calibrated_camera, folder_sample, measure_noise, noise_unknown
+from drivable.noise import (
+    NOISIER_THAN_LAW, calibrated_camera, folder_sample, labelled_frames, measure_noise, measured_range_mm, noise_unknown, unmeasured_beyond,
+)
 
 D435 = CAMERAS["d435"]
 D435_AT_1M = D435.noise.sigma_mm(1000.0, D435)  # (its error law: 11.2 mm at 1 m)
@@ -88,3 +93,53 @@ def test_gmrpds_d415_known_by_its_focal_length_keeps_the_generic_law(gmrpd_dir, 
     assert "depth noise measured" not in capsys.readouterr().out
     assert main(["label", str(gmrpd_dir), "--out", str(tmp_path / "reference"), "--fx", "1367.665", "--mode", "reference", "--quiet"]) == 0
     assert "depth noise measured" not in capsys.readouterr().out  # (reference mode reads no error law)
+
+
+@pytest.fixture(scope="module")
+def d415_wheelchair(tmp_path_factory):
+    """Five frames of a D415 on a wheelchair, looking along the ground past 4 m."""
+    root = tmp_path_factory.mktemp("noise") / "wheelchair"
+    assert main(["synth", "--n", "5", "--out", str(root), "--camera", "d415", "--mount", "wheelchair", "--quiet"]) == 0
+    return root
+
+
+def test_the_range_is_taken_where_the_camera_stops_measuring_not_where_the_scene_ends(d415_wheelchair):
+    """The same frames twice: with nothing measured beyond 4 m (a camera whose range
+    ends there), and with a wall across the view 4 m ahead (every ray beyond ends on
+    it).  Both hold no depth farther than 4 m, but only the first leaves the ground
+    beyond unmeasured: its 4 m are the camera's range, the wall's are the scene's,
+    and a camera whose range were taken from a room would lose the ground beyond on
+    every later frame (95.1 -> 84.2 mIoU on 8 open frames)."""
+    camera = resolve_camera(None, overrides={"fx": CAMERAS["d415"].fx}, frame_size=(CAMERAS["d415"].width, CAMERAS["d415"].height)).camera
+    geometry = default_geometry(camera)
+    frames = list(folder_sample(list_frames(d415_wheelchair), camera))
+    cut = [(rgb, np.where(depth > 4000, 0, depth).astype(depth.dtype)) for rgb, depth in frames]
+    wall = [(rgb, np.where((depth > 4000) | (depth == 0), 4000, depth).astype(depth.dtype)) for rgb, depth in frames]
+    assert 3950.0 < measured_range_mm(cut, camera) <= 4000.0 and measured_range_mm(wall, camera) == 4000.0
+    beyond_cut = unmeasured_beyond(labelled_frames(cut, camera, geometry), 4000.0, camera, geometry)
+    beyond_wall = unmeasured_beyond(labelled_frames(wall, camera, geometry), 4000.0, camera, geometry)
+    assert beyond_cut > 0.9 and beyond_wall < 0.1
+    limited, found = calibrated_camera(camera, cut, geometry, error_law=False)
+    assert 3950.0 < found.range_mm == limited.max_depth_mm <= 4000.0
+    kept, found = calibrated_camera(camera, wall, geometry, error_law=False)
+    assert found.range_mm is None and kept.max_depth_mm == camera.max_depth_mm
+    open_view, found = calibrated_camera(camera, frames, geometry, error_law=False)
+    assert found.range_mm is None  # (the ground's depth runs out to the backdrop, past the trusted 6.1 m)
+
+
+def test_label_says_why_a_views_end_is_not_taken_for_the_range(d415_wheelchair, tmp_path, capsys):
+    """`label` on frames whose view a wall closes 4 m ahead says that the scene, not
+    the camera, ends there, and keeps the range (`camera.json`)."""
+    walled = tmp_path / "walled"
+    shutil.copytree(d415_wheelchair, walled)
+    (walled / "camera.json").unlink()
+    for path in sorted((walled / "depth_u16").glob("*.png")):
+        depth = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        depth[(depth > 4000) | (depth == 0)] = 4000
+        assert cv2.imwrite(str(path), depth)
+    capsys.readouterr()
+    assert main(["label", str(walled), "--out", str(tmp_path / "labels"), "--fx", str(CAMERAS["d415"].fx), "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "hold no depth beyond 4.00 m, but what stands on the ground beyond was measured" in said and "range is kept" in said
+    recorded = json.loads((tmp_path / "labels" / "camera.json").read_text())["camera"]
+    assert recorded["max_depth_mm"] > 4000

@@ -470,8 +470,12 @@ def _calibrated(args: argparse.Namespace, choice, refs=None):
     camera, found = calibrated_camera(choice.camera, sample, choice.geometry, error_law=error_law, depth_range=depth_range)
     if found.range_mm is not None:
         print(f"depth range measured: the frames looked at hold no depth beyond {found.range_mm / 1000:.2f} m, nearer than a "
-              f"camera known by its intrinsics alone is trusted out to: taken as its range, --max-depth-mm {found.range_mm:g} "
-              "(--max-depth-mm gives another)")
+              f"camera known by its intrinsics alone is trusted out to, and {found.unmeasured_beyond:.0%} of the ground in view "
+              f"beyond has none: taken as its range, --max-depth-mm {found.range_mm:g} (--max-depth-mm gives another)")
+    elif found.unmeasured_beyond is not None:
+        print(f"depth range: the frames looked at hold no depth beyond {found.farthest_mm / 1000:.2f} m, but what stands on the "
+              f"ground beyond was measured ({1 - found.unmeasured_beyond:.0%} of it: the scene ends there, not the camera's "
+              "range); the range is kept (--max-depth-mm gives the camera's)")
     measured = found.noise
     if error_law and measured is None:
         print("depth noise: too little drivable ground in the frames looked at to measure it; the generic error law of a "
@@ -850,10 +854,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                               overwrite=args.overwrite).path
         write_camera_json(out, camera, geometry)
 
-        def on_result(frame, label, record, latency):
+        def write_result(frame, label, record, latency):
             write_png(out / "label" / frame.name, label)
             write_json(out / "label" / f"{Path(frame.name).stem}.json",
                        {"name": frame.name, "stamp_ns": frame.stamp_ns, "latency_ms": round(latency, 2), **record})
+
+        on_result = write_result
 
     on_result, bag = _run_bag_output(args, geometry, on_result)
     on_result = _run_published(publish, geometry, on_result)

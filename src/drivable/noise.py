@@ -24,8 +24,9 @@ import numpy as np
 from .labels import ANOMALY_HEIGHT_MM
 from .geometry import RANGE_ERROR_FACTOR, UNKNOWN_SENSOR_NOISE, CameraModel, DepthNoise, FrameError, FrameGeometry, disparity_camera
 
-__all__ = ["ground_noise", "NoiseMeasurement", "measure_noise", "measured_range_mm", "Calibration", "calibrated_camera",
-           "noise_unknown", "folder_sample", "NOISIER_THAN_LAW", "SAMPLE_FRAMES", "MEASURE_PASSES"]
+__all__ = ["ground_noise", "NoiseMeasurement", "labelled_frames", "measure_noise", "measured_range_mm", "unmeasured_beyond",
+           "Calibration", "calibrated_camera", "noise_unknown", "folder_sample", "NOISIER_THAN_LAW", "RANGE_CUT_SHARE",
+           "SAMPLE_FRAMES", "MEASURE_PASSES"]
 
 NOISE_BINS_M = ((0.5, 1.5), (1.5, 2.5), (2.5, 4.0), (4.0, 6.0))
 """Distance bins in which :func:`ground_noise` measures the ground's scatter (each
@@ -102,26 +103,30 @@ class NoiseMeasurement:
         return self.ratio > NOISIER_THAN_LAW
 
 
-def measure_noise(frames: Iterable[tuple[np.ndarray, np.ndarray]], camera: CameraModel, geometry: FrameGeometry) -> NoiseMeasurement | None:
-    """:func:`ground_noise` on each ``(rgb, depth_mm)`` frame labelled in default mode,
-    the median of the frames where ground was found; None where none had enough.
-    Frames that cannot be labelled are passed over (the batch names them)."""
+def labelled_frames(frames: Iterable[tuple[np.ndarray, np.ndarray]], camera: CameraModel, geometry: FrameGeometry) -> list:
+    """The ``(rgb, depth_mm)`` frames labelled in default mode, those where ground was
+    found (:class:`~drivable.sslg.SSLGResult`); frames that cannot be labelled are
+    passed over (the batch names them)."""
     from .sslg import generate_label, params_for_mode
 
-    params = params_for_mode("default")
-    measured, law = [], []
+    params, results = params_for_mode("default"), []
     for rgb, depth_mm in frames:
         try:
             result = generate_label(rgb, depth_mm, params, camera, geometry)
         except (FrameError, ValueError):
             continue
-        noise = ground_noise(result, camera, geometry) if result.ok else None
-        if noise is not None:
-            measured.append(noise[0])
-            law.append(noise[1])
-    if not measured:
+        if result.ok:
+            results.append(result)
+    return results
+
+
+def measure_noise(frames: Iterable[tuple[np.ndarray, np.ndarray]], camera: CameraModel, geometry: FrameGeometry) -> NoiseMeasurement | None:
+    """:func:`ground_noise` on each ``(rgb, depth_mm)`` frame labelled in default mode,
+    the median of the frames where ground was found; None where none had enough."""
+    noises = [n for n in (ground_noise(r, camera, geometry) for r in labelled_frames(frames, camera, geometry)) if n is not None]
+    if not noises:
         return None
-    return NoiseMeasurement(float(np.median(measured)), float(np.median(law)), len(measured))
+    return NoiseMeasurement(float(np.median([n[0] for n in noises])), float(np.median([n[1] for n in noises])), len(noises))
 
 
 def folder_sample(refs, camera: CameraModel, count: int = SAMPLE_FRAMES) -> Iterator[tuple[np.ndarray, np.ndarray]]:
@@ -142,15 +147,6 @@ def noise_unknown(camera: CameraModel) -> bool:
     """Whether ``camera``'s error law is the one taken for a sensor known only by its
     intrinsics (:data:`~drivable.geometry.UNKNOWN_SENSOR_NOISE`), not its own."""
     return camera.noise == UNKNOWN_SENSOR_NOISE
-
-
-MEASURE_PASSES = 3
-"""At most this many measurements: a law far too small trusts the ground far out, and
-its noisiest pixels, more than 5 cm off, are no drivable ground to measure on, so
-the first measurement comes out low (a D435 on a cart, 11.2 mm at 1 m: 10.0); measured
-again with the law it gave, it is within a few per cent (11.2, then 11.1)."""
-SETTLED = 0.05
-"""Measurements that move the law by less than this share of it are settled."""
 
 
 RANGE_PERCENTILE = 99.9
@@ -177,15 +173,50 @@ def measured_range_mm(frames: Iterable[tuple[np.ndarray, np.ndarray]], camera: C
     return max(farthest) if farthest else None
 
 
+RANGE_BEYOND = (1.1, 2.0)
+"""Where the ground in view lies this many times farther than the farthest depth the
+frames hold, :func:`unmeasured_beyond` looks whether the camera measured it."""
+RANGE_CUT_SHARE = 0.5
+"""The farthest depth is the camera's range only where at least this share of the
+ground's pixels beyond it (:data:`RANGE_BEYOND`) has no depth: a camera whose range
+ends there measures none of them (a time-of-flight camera's ground past 3.9 m), while
+a view that ends at a wall has them all measured, on the wall (synthetic D415 frames,
+their view closed 4 m ahead by a wall: 0.0-0.01 unmeasured)."""
+
+
+def unmeasured_beyond(results: Iterable, farthest_mm: float, camera: CameraModel, geometry: FrameGeometry) -> float | None:
+    """The share of the pixels with no depth among those whose ground, in the
+    labelled frames ``results`` (:func:`labelled_frames`), lies :data:`RANGE_BEYOND`
+    times farther than ``farthest_mm``: where the ground goes on beyond the
+    farthest depth measured, whether the camera measured what is there (a wall, a
+    building: a scene that ends there) or nothing (its range ends there).  None
+    where fewer than :data:`RANGE_MIN_PIXELS` such pixels are in view (the frames
+    do not see the ground that far)."""
+    view = disparity_camera(camera, geometry)
+    far, near = view.fb / (RANGE_BEYOND[1] * farthest_mm), view.fb / (RANGE_BEYOND[0] * farthest_mm)
+    pixels = missing = 0
+    for result in results:
+        if result.ground_disparity is None:
+            continue
+        beyond = (result.ground_disparity >= far) & (result.ground_disparity <= near)
+        pixels += int(np.count_nonzero(beyond))
+        missing += int(np.count_nonzero(beyond & ~np.isfinite(result.frame.disparity)))
+    return missing / pixels if pixels >= RANGE_MIN_PIXELS else None
+
+
 @dataclass(frozen=True)
 class Calibration:
     """What :func:`calibrated_camera` measured: the first noise measurement (under
-    the camera's own law), the law taken (None: the camera's kept), and the range
-    taken (None: the camera's kept)."""
+    the camera's own law), the law taken (None: the camera's kept), the range taken
+    (None: the camera's kept), and what decided the range: the farthest depth the
+    frames hold and the share of the ground beyond it they left unmeasured (None
+    where not looked at)."""
 
     noise: NoiseMeasurement | None
     law_mm: float | None
     range_mm: float | None
+    farthest_mm: float | None = None
+    unmeasured_beyond: float | None = None
 
 
 MEASURE_PASSES = 3
@@ -204,24 +235,29 @@ def calibrated_camera(camera: CameraModel, frames: Iterable[tuple[np.ndarray, np
 
     ``depth_range``: where the farthest depth the frames hold
     (:func:`measured_range_mm`) is nearer than the camera's error law would trust
-    the ground, it becomes the camera's ``max_depth_mm`` (rounded up to 10 mm).
+    the ground, and the ground beyond it went unmeasured (:func:`unmeasured_beyond`,
+    :data:`RANGE_CUT_SHARE`: the camera's range ends there, not the scene), it
+    becomes the camera's ``max_depth_mm`` (rounded up to 10 mm).
     ``error_law``: where the error measured on their drivable ground says the law is far
     too small (:attr:`NoiseMeasurement.noisier`), the measured law (quadratic, its
     millimetres at 1 m rounded to 0.1 mm) is taken, measured again with the law it
     gave until it settles (:data:`MEASURE_PASSES`, :data:`SETTLED`)."""
     frames = list(frames)
-    taken_range = None
+    taken_range = farthest = unmeasured = None
     if depth_range:
         farthest = measured_range_mm(frames, camera)
         reach = min(camera.noise.max_range_mm(RANGE_ERROR_FACTOR * ANOMALY_HEIGHT_MM, camera), camera.max_depth_mm)
         if farthest is not None and farthest < reach:
+            unmeasured = unmeasured_beyond(labelled_frames(frames, camera, geometry), farthest, camera, geometry)
+        if unmeasured is not None and unmeasured >= RANGE_CUT_SHARE:
             taken_range = float(np.ceil(farthest / 10.0) * 10.0)
             camera = replace(camera, max_depth_mm=taken_range)
+    ranged = {"farthest_mm": farthest, "unmeasured_beyond": unmeasured}
     if not error_law:
-        return camera, Calibration(None, None, taken_range)
+        return camera, Calibration(None, None, taken_range, **ranged)
     first = measure_noise(frames, camera, geometry)
     if first is None or not first.noisier:
-        return camera, Calibration(first, None, taken_range)
+        return camera, Calibration(first, None, taken_range, **ranged)
     law = round(first.measured_mm, 1)
     for _ in range(MEASURE_PASSES - 1):
         again = measure_noise(frames, replace(camera, noise=DepthNoise("quadratic", quadratic_mm_per_m2=law)), geometry)
@@ -231,4 +267,4 @@ def calibrated_camera(camera: CameraModel, frames: Iterable[tuple[np.ndarray, np
         law = round(again.measured_mm, 1)
         if settled:
             break
-    return replace(camera, noise=DepthNoise("quadratic", quadratic_mm_per_m2=law)), Calibration(first, law, taken_range)
+    return replace(camera, noise=DepthNoise("quadratic", quadratic_mm_per_m2=law)), Calibration(first, law, taken_range, **ranged)
