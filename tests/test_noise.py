@@ -143,3 +143,24 @@ def test_label_says_why_a_views_end_is_not_taken_for_the_range(d415_wheelchair, 
     assert "hold no depth beyond 4.00 m, but what stands on the ground beyond was measured" in said and "range is kept" in said
     recorded = json.loads((tmp_path / "labels" / "camera.json").read_text())["camera"]
     assert recorded["max_depth_mm"] > 4000
+
+
+def test_a_bags_depth_is_measured_on_frames_spread_over_the_recording(tmp_path, capsys):
+    """A recording often begins where the robot stands (its room, its dock): the
+    frames measured are the first of five equal spans of the bag, not its first
+    ones; where only its first frames are labelled (--max-frames), those are."""
+    from helpers import scene_frame, write_bag
+
+    from drivable.streams import open_bag
+
+    frames = [scene_frame(k % 3)[:2] for k in range(10)]
+    bag = write_bag(tmp_path / "drive", [(rgb, depth, 10**9 + k * 10**9) for k, (rgb, depth) in enumerate(frames)], fx=CAMERAS["d415"].fx / 2)
+    stream = open_bag(bag)
+    assert 9.0 <= stream.span_s() < 9.1
+    assert [f.stamp_ns // 10**9 for f in stream.spread(5)] == [1, 3, 5, 7, 9]
+    assert [f.stamp_ns // 10**9 for f in stream.spread(5, start_s=4.0)] == [5, 7, 8, 9, 10]
+    capsys.readouterr()
+    assert main(["label", str(bag), "--out", str(tmp_path / "labels"), "--quiet"]) == 0
+    assert "depth noise measured on the ground of 5 frames" in capsys.readouterr().out
+    assert main(["label", str(bag), "--out", str(tmp_path / "first"), "--max-frames", "3", "--quiet"]) == 0
+    assert "depth noise measured on the ground of 1 frame:" in capsys.readouterr().out

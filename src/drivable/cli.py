@@ -447,15 +447,16 @@ def _note_invalid_bands(ref, choice) -> None:
 
 
 NOISE_SAMPLE_EVERY = 10
-"""A bag's depth is measured on every 10th of its first frames (a third of a second
-apart at 30 fps), not on five nearly equal ones."""
+"""Where only a bag's first frames are labelled (``--max-frames``), its depth is
+measured on every 10th of them (a third of a second apart at 30 fps), not on five
+nearly equal ones; else on frames spread over the whole recording."""
 
 
 def _calibrated(args: argparse.Namespace, choice, refs=None):
     """The camera with the depth error and range its frames show where only its
     intrinsics are known and default mode labels them (:mod:`drivable.noise`), each
-    unless its flag gives it; ``refs``: a folder's frames, else the bag's first ones
-    are read (a stream of its own)."""
+    unless its flag gives it; ``refs``: a folder's frames, else frames spread over the
+    bag are read (a stream of its own)."""
     from .noise import SAMPLE_FRAMES, calibrated_camera, folder_sample, noise_unknown
 
     error_law, depth_range = args.depth_noise is None, args.max_depth_mm is None
@@ -464,7 +465,9 @@ def _calibrated(args: argparse.Namespace, choice, refs=None):
         return choice
     if refs is not None:
         sample = folder_sample(refs, choice.camera, SAMPLE_FRAMES)
-    else:
+    elif getattr(args, "max_frames", None) is None:  # (spread over the recording: its start is often the robot's room)
+        sample = ((f.rgb, f.depth_mm) for f in _open_bag(args).spread(SAMPLE_FRAMES, start_s=args.start, end_s=args.end))
+    else:  # (only its first frames are labelled)
         sample = ((f.rgb, f.depth_mm) for f in _open_bag(args).selected(
             every=args.every * NOISE_SAMPLE_EVERY, start_s=args.start, end_s=args.end, max_frames=SAMPLE_FRAMES))
     camera, found = calibrated_camera(choice.camera, sample, choice.geometry, error_law=error_law, depth_range=depth_range)

@@ -93,7 +93,7 @@ def _msgtype(name: str) -> str:
 
 class ScannedBag:
     """A ROS 1 bag read record by record (see the module's docstring), as a
-    context manager with ``AnyReader``'s ``connections``, ``start_time``,
+    context manager with ``AnyReader``'s ``connections``, ``start_time``, ``end_time``,
     ``messages()`` and ``deserialize()``; ``complete`` tells whether the file
     ended on a whole record."""
 
@@ -105,7 +105,7 @@ class ScannedBag:
             if f.read(len(MAGIC)) != MAGIC:
                 raise ValueError(f"{self.path}: not a ROS 1 bag (format 2.0)")
         self.connections: list[ScannedConnection] = []
-        self.start_time = None
+        self.start_time = self.end_time = None
         self.messages_found = 0
         self._file = None
         self.complete = True
@@ -123,8 +123,10 @@ class ScannedBag:
                     self.messages_found += 1
                     t = _time(fields)
                     self.start_time = t if self.start_time is None else min(self.start_time, t)
+                    self.end_time = t + 1 if self.end_time is None else max(self.end_time, t + 1)
             self.connections = list(conns.values())
         self.start_time = self.start_time or 0
+        self.end_time = self.end_time or self.start_time
         from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
         self.typestore = get_typestore(Stores.EMPTY)

@@ -21,6 +21,7 @@ import os
 import struct
 from collections import deque
 from collections.abc import Iterator
+from contextlib import closing
 from itertools import islice
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -328,6 +329,25 @@ class BagStream:
         if every < 1 or (max_frames is not None and max_frames < 1):
             raise DatasetError("--every and --max-frames must be at least 1")
         return islice((f for f in self.frames(start_s, end_s) if f.index % every == 0), max_frames)
+
+    def span_s(self) -> float:
+        """The bag's length in seconds, from its first message to its last."""
+        with self._reader() as reader:
+            return max(reader.end_time - reader.start_time, 0) / 1e9
+
+    def spread(self, count: int, start_s: float | None = None, end_s: float | None = None) -> Iterator[RGBDFrame]:
+        """At most ``count`` frames spread over the bag from ``start_s`` to ``end_s``
+        seconds into it: the first paired frame from each of ``count`` evenly spaced
+        times on (one already given is not given again), each read from there."""
+        lo, span = start_s or 0.0, self.span_s()
+        hi = span if end_s is None else min(end_s, span)
+        step, last = max(hi - lo, 0.0) / count, None
+        for k in range(count):
+            with closing(self.frames(lo + k * step, end_s)) as frames:
+                frame = next(frames, None)
+            if frame is not None and frame.stamp_ns != last:
+                last = frame.stamp_ns
+                yield frame
 
     def _message(self, reader, conn, raw):
         """A message of the bag, deserialised."""
