@@ -250,3 +250,38 @@ def test_live_frames_are_rectified_and_brought_to_the_colour_grid_as_a_bags_are(
     lens = Intrinsics(w, h, FX, FX, w / 2, h / 2, "plumb_bob", (0.08, -0.02, 0.0, 0.0, 0.0))
     assert np.array_equal(frame.rgb, undistorted(rgb, lens, nearest=False))
     assert frame.depth_mm.shape == (h, w) and (frame.depth_mm > 0).mean() > 0.5
+
+
+def test_a_live_camera_known_by_its_intrinsics_alone_is_measured_on_its_first_frames(tmp_path, monkeypatch, capsys):
+    """A ROS 2 driver's camera_info gives the intrinsics but no baseline: a D435's
+    depth is taken for the generic law, 3.4x too small.  Its first frames are labelled
+    as they come while every 10th is kept (here every one); once five are, its depth
+    is measured on them, and the frames after are labelled with the law measured,
+    which the output's camera.json records."""
+    import drivable.cli as cli
+    from drivable.cameras import CAMERAS
+    from drivable.dataset import list_frames, read_frame
+
+    d435 = CAMERAS["d435"]
+    assert main(["synth", "--n", "6", "--out", str(tmp_path / "cart"), "--camera", "d435", "--mount", "cart", "--quiet"]) == 0
+    frames = [(*read_frame(ref), 10**9 + k * 33_333_333) for k, ref in enumerate(list_frames(tmp_path / "cart"))]
+    modules, send, published, _ = _stand_in_ros(TOPICS)
+    for name, module in modules.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    monkeypatch.setattr(sys.modules[__name__], "FX", d435.fx)
+    monkeypatch.setattr(cli, "NOISE_SAMPLE_EVERY", 1)
+    stop = threading.Event()
+    driver = threading.Thread(target=_driver, args=(send, published, frames, True, stop), daemon=True)
+    driver.start()
+    capsys.readouterr()
+    try:
+        code = main(["run", "ros2:/camera", "--out", str(tmp_path / "live"), "--max-frames", "6", "--quiet"])
+    finally:
+        stop.set()
+        driver.join(5)
+    out = capsys.readouterr().out
+    assert code == 0 and "6 frames (sslg)" in out and "0 dropped" in out
+    assert "depth noise measured on the ground of 5 frames" in out and "Labelling with --depth-noise quadratic:" in out
+    law = json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["noise"]["quadratic_mm_per_m2"]
+    own = d435.noise.sigma_mm(1000.0, d435)
+    assert abs(law - own) < 0.15 * own

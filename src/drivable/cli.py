@@ -452,25 +452,27 @@ measured on every 10th of them (a third of a second apart at 30 fps), not on fiv
 nearly equal ones; else on frames spread over the whole recording."""
 
 
-def _calibrated(args: argparse.Namespace, choice, refs=None):
+def _measures(args: argparse.Namespace, choice) -> bool:
+    """Whether :func:`_calibrated` measures ``choice``'s camera: default mode's label
+    generator, a camera known by its intrinsics alone, and its error law or its
+    range not given by a flag."""
+    from .noise import noise_unknown
+
+    return getattr(args, "method", "sslg") == "sslg" and getattr(args, "mode", None) == "default" and noise_unknown(choice.camera) \
+        and (args.depth_noise is None or args.max_depth_mm is None)
+
+
+def _calibrated(args: argparse.Namespace, choice, sample):
     """The camera with the depth error and range its frames show where only its
     intrinsics are known and default mode labels them (:mod:`drivable.noise`), each
-    unless its flag gives it; ``refs``: a folder's frames, else frames spread over the
-    bag are read (a stream of its own)."""
-    from .noise import SAMPLE_FRAMES, calibrated_camera, folder_sample, noise_unknown
+    unless its flag gives it; ``sample()``: the ``(rgb, depth_mm)`` frames to measure
+    on (:func:`_label_sample`, :func:`_live_sample`), read only where it is measured."""
+    from .noise import calibrated_camera
 
-    error_law, depth_range = args.depth_noise is None, args.max_depth_mm is None
-    if getattr(args, "method", "sslg") != "sslg" or getattr(args, "mode", None) != "default" \
-            or not noise_unknown(choice.camera) or not (error_law or depth_range):
+    if not _measures(args, choice):
         return choice
-    if refs is not None:
-        sample = folder_sample(refs, choice.camera, SAMPLE_FRAMES)
-    elif getattr(args, "max_frames", None) is None:  # (spread over the recording: its start is often the robot's room)
-        sample = ((f.rgb, f.depth_mm) for f in _open_bag(args).spread(SAMPLE_FRAMES, start_s=args.start, end_s=args.end))
-    else:  # (only its first frames are labelled)
-        sample = ((f.rgb, f.depth_mm) for f in _open_bag(args).selected(
-            every=args.every * NOISE_SAMPLE_EVERY, start_s=args.start, end_s=args.end, max_frames=SAMPLE_FRAMES))
-    camera, found = calibrated_camera(choice.camera, sample, choice.geometry, error_law=error_law, depth_range=depth_range)
+    error_law, depth_range = args.depth_noise is None, args.max_depth_mm is None
+    camera, found = calibrated_camera(choice.camera, sample(), choice.geometry, error_law=error_law, depth_range=depth_range)
     if found.range_mm is not None:
         print(f"depth range measured: the frames looked at hold no depth beyond {found.range_mm / 1000:.2f} m, nearer than a "
               f"camera known by its intrinsics alone is trusted out to, and {found.unmeasured_beyond:.0%} of the ground in view "
@@ -497,6 +499,46 @@ def _calibrated(args: argparse.Namespace, choice, refs=None):
     return replace(choice, camera=camera, source=choice.source + ", its depth measured on its frames")
 
 
+def _label_sample(args: argparse.Namespace, camera, refs=None):
+    """The frames :func:`_calibrated` measures a folder's (``refs``) or a bag's camera
+    on: spread over the folder or over the recording (its start is often the robot's
+    room), or, where only a bag's first frames are labelled, every 10th of those."""
+    from .noise import SAMPLE_FRAMES, folder_sample
+
+    if refs is not None:
+        return lambda: folder_sample(refs, camera, SAMPLE_FRAMES)
+    if getattr(args, "max_frames", None) is None:
+        return lambda: ((f.rgb, f.depth_mm) for f in _open_bag(args).spread(SAMPLE_FRAMES, start_s=args.start, end_s=args.end))
+    return lambda: ((f.rgb, f.depth_mm) for f in _open_bag(args).selected(
+        every=args.every * NOISE_SAMPLE_EVERY, start_s=args.start, end_s=args.end, max_frames=SAMPLE_FRAMES))
+
+
+def _measured_live(args: argparse.Namespace, choice, engine, make_engine, on_camera):
+    """``run``'s engine for a live camera known by its intrinsics alone: its depth is
+    measured on its first frames while they are labelled (no frame waits for it).
+    Every 10th of its first ones is kept; once five are, :func:`_calibrated` measures
+    the camera on them, and from that frame on ``engine`` gives way to
+    ``make_engine(camera)`` with the camera measured (``on_camera(camera)`` is told)."""
+    from .noise import SAMPLE_FRAMES
+
+    state: dict = {"engine": engine, "kept": [], "seen": 0}
+
+    def measuring(rgb, depth):
+        if state["kept"] is not None:
+            if state["seen"] % NOISE_SAMPLE_EVERY == 0:
+                state["kept"].append((rgb, choice.camera.depth_to_mm(depth)))
+            state["seen"] += 1
+            if len(state["kept"]) == SAMPLE_FRAMES:
+                kept, state["kept"] = state["kept"], None
+                measured = _calibrated(args, choice, lambda: kept)
+                if measured is not choice:
+                    state["engine"] = make_engine(measured.camera)
+                    on_camera(measured.camera)
+        return state["engine"](rgb, depth)
+
+    return measuring
+
+
 def _cmd_label(args: argparse.Namespace) -> int:
     from .dataset import list_frames
     from .labelling import LabelJob, label_dataset, label_stream
@@ -514,7 +556,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
     if stream is None:
         _note_invalid_bands(refs[0], choice)
-    choice = _calibrated(args, choice, None if stream is not None else refs)
+    choice = _calibrated(args, choice, _label_sample(args, choice.camera, None if stream is not None else refs))
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size,
                    ground_tracking=args.ground_tracking, depth_smoothing=args.depth_smoothing, method=getattr(args, "method", "sslg"))
     if stream is not None:
@@ -726,13 +768,13 @@ def _run_source(args: argparse.Namespace):
     from .dataset import list_frames, read_frame
     from .streams import RGBDFrame, is_bag
 
-    if str(args.data_dir).startswith("realsense") and not args.data_dir.exists():  # a live camera
+    if _is_live(args.data_dir) and str(args.data_dir).startswith("realsense"):  # a live camera
         from .realsense import open_live_camera
 
         live = open_live_camera(str(args.data_dir))
         choice = _camera_choice(args, None, None, base=(live.camera(), f"{args.data_dir} (live)"))
         return islice((f for f in live.frames() if f.index % args.every == 0), args.max_frames), choice, live.stats, None
-    if str(args.data_dir).startswith("ros2") and not args.data_dir.exists():  # a running ROS 2 driver's topics
+    if _is_live(args.data_dir):  # a running ROS 2 driver's topics
         from .ros2live import RESULT_TOPICS, open_ros2
 
         live = open_ros2(str(args.data_dir), args.rgb_topic, args.depth_topic, args.info_topic, args.tolerance_ms)
@@ -753,6 +795,12 @@ def _run_source(args: argparse.Namespace):
     frames = (RGBDFrame(k, *read_frame(r), stamp(k, r), stamp(k, r))
               for k, r in enumerate(refs) if r.depth is not None and k % args.every == 0)
     return islice(frames, args.max_frames), choice, None, None
+
+
+def _is_live(source: Path) -> bool:
+    """Whether ``run``'s source is a live camera (``realsense[:SERIAL]``) or a running
+    ROS 2 driver's topics (``ros2[:NAMESPACE]``), not a folder or a bag."""
+    return str(source).startswith(("realsense", "ros2")) and not source.exists()
 
 
 def _run_engine(args: argparse.Namespace, choice):
@@ -844,10 +892,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from .cameras import write_camera_json
+    from .dataset import list_frames
     from .outputs import open_output_dir
     from .runtime import run_frames
+    from .streams import is_bag
 
     frames, choice, bag_stats, publish = _run_source(args)
+    sslg, live = args.engine == "sslg" and choice is not None, _is_live(args.data_dir)
+    if sslg and not live:  # (a camera known by its intrinsics alone: its depth measured first, as label does)
+        choice = _calibrated(args, choice, _label_sample(args, choice.camera, None if is_bag(args.data_dir) else list_frames(args.data_dir)))
     engine, camera, geometry = _run_engine(args, choice)
     on_result = None
     if args.out is not None:
@@ -864,6 +917,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         on_result = write_result
 
+    if sslg and live and _measures(args, choice):  # (measured on its first frames as they are labelled)
+        from .runtime import sslg_engine
+
+        def measured(camera):
+            if args.out is not None:
+                write_camera_json(out, camera, geometry)
+
+        engine = _measured_live(args, choice, engine, lambda cam: sslg_engine(cam, geometry, args.mode, args.ground_tracking, args.depth_smoothing),
+                                measured)
     on_result, bag = _run_bag_output(args, geometry, on_result)
     on_result = _run_published(publish, geometry, on_result)
     status = None if args.quiet else (lambda st: print(f"\r{st.line()}   ", end="", file=sys.stderr, flush=True))
