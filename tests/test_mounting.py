@@ -119,7 +119,7 @@ def test_synth_label_evaluate_and_info_of_an_upside_down_camera(tmp_path, capsys
     capsys.readouterr()
     assert main(["info", str(data), "--camera", "d435"]) == 0  # (the camera file overridden: taken as upright)
     text = capsys.readouterr().out
-    assert "turned by 180 deg, this frame shows a ground line" in text and "--upside-down" in text
+    assert "turned by 180 deg, this frame shows the ground" in text and "--upside-down" in text
     assert main(["info", str(data)]) == 0
     text = capsys.readouterr().out
     assert "mounted upside down" in text and "rolled 1" in text and "turned by 180 deg, this frame" not in text
@@ -140,6 +140,36 @@ def test_a_bag_of_an_upside_down_camera(tmp_path):
     for k in range(2):
         a, b = (read_label(tmp_path / x / "label" / f"frame{k:06d}.png") for x in ("a", "b"))
         assert (a == 1).mean() > 0.3 and np.array_equal(a, b[::-1, ::-1])
+    # not said: its frames show their ground only turned, and it is taken as upside down
+    assert main(["label", str(hanging), "--out", str(tmp_path / "found"), "--quiet"]) == 0
+    for k in range(2):
+        name = f"frame{k:06d}.png"
+        assert np.array_equal(read_label(tmp_path / "found" / "label" / name), read_label(tmp_path / "a" / "label" / name))
+
+
+def test_label_finds_a_camera_mounted_upside_down_where_nothing_says_which_way_up(tmp_path, capsys):
+    """A preset says nothing of how the camera is mounted: label looks at five frames
+    both ways up, and takes a camera whose frames show their ground only turned by
+    180 deg as hanging upside down (on 24 sets of five synthetic frames, six cameras
+    on four mountings, every one; of the same sets upright, and of GMRPD's five real
+    frames, none).  --upright keeps it upright; an upright camera is not turned."""
+    data = tmp_path / "hanging"
+    assert main(["synth", "--n", "5", "--out", str(data), "--camera", "d435", "--mount", "robot", "--upside-down", "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["label", str(data), "--out", str(tmp_path / "found"), "--camera", "d435", "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "show the ground only turned by 180 deg: the camera is taken as mounted upside down" in said
+    assert read_camera_file(tmp_path / "found" / "camera.json")[0].upside_down
+    assert main(["evaluate", str(tmp_path / "found"), str(data), "--json", str(tmp_path / "s.json")]) == 0
+    assert json.loads((tmp_path / "s.json").read_text())["mean"]["iou"] > 0.85
+    main(["label", str(data), "--out", str(tmp_path / "upright"), "--camera", "d435", "--upright", "--quiet"])
+    assert "orientation" not in capsys.readouterr().out and not read_camera_file(tmp_path / "upright" / "camera.json")[0].upside_down
+    upright = tmp_path / "upright-data"
+    assert main(["synth", "--n", "5", "--out", str(upright), "--camera", "d435", "--mount", "robot", "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["label", str(upright), "--out", str(tmp_path / "kept"), "--camera", "d435", "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "orientation" not in said and "180 deg" not in said and not read_camera_file(tmp_path / "kept" / "camera.json")[0].upside_down
 
 
 def test_networks_see_an_upside_down_camera_upright(scenes, tmp_path):

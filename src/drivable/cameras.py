@@ -233,6 +233,26 @@ def folder_camera(folder: str | Path) -> tuple[CameraModel, FrameGeometry | None
     return (TUM_RGBD, None, tum) if tum is not None else None
 
 
+def orientation_recorded(data_dir: str | Path | None, camera_arg: str | None = None) -> bool:
+    """Whether the camera file a command reads (``--camera FILE``, else the data
+    folder's ``camera.json``) says which way up the camera is mounted (its
+    ``upside_down``, as every ``camera.json`` drivable writes does); a preset, a ROS
+    ``camera_info`` and a camera known by its intrinsics do not."""
+    if camera_arg:
+        path = None if camera_arg in CAMERAS else Path(camera_arg)
+    else:
+        found = folder_camera(data_dir) if data_dir is not None and Path(data_dir).is_dir() else None
+        path = None if found is None else found[2]
+    if path is None or path.suffix.lower() != ".json" or not path.is_file():
+        return False
+    try:
+        d = json.loads(path.read_text(encoding="utf-8-sig"))
+    except (OSError, ValueError):
+        return False
+    fields = d.get("camera", d) if isinstance(d, dict) else {}
+    return isinstance(fields, dict) and "upside_down" in fields
+
+
 def tum_rgbd_list(folder: str | Path) -> Path | None:
     """The ``depth.txt`` of a TUM RGB-D folder (``rgb/``, ``depth/``, ``rgb.txt``
     and a ``depth.txt`` of lines ``TIME depth/NAME.png``), else None."""

@@ -76,7 +76,10 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
                         "(label, for a camera known by its intrinsics alone: measured on the ground of five of its frames)")
     g.add_argument("--upside-down", action="store_const", const=True, default=None,
                    help="the camera is mounted upside down (rolled 180 deg): frames are labelled turned upright, "
-                        "the outputs lie on the frames as recorded")
+                        "the outputs lie on the frames as recorded (label finds it on five frames where neither this "
+                        "nor --upright nor the camera file says)")
+    g.add_argument("--upright", dest="upside_down", action="store_const", const=False,
+                   help="the camera is mounted upright: label does not judge which way up it is")
     g.add_argument("--crop", type=int, nargs=4, default=None, metavar=("ROW0", "ROW1", "COL0", "COL1"),
                    help="process this part of the frame (end exclusive; default: GMRPD's crop for GMRPD frames, else all)")
     g.add_argument("--proc-size", type=int, nargs=2, default=None, metavar=("H", "W"),
@@ -499,6 +502,41 @@ def _calibrated(args: argparse.Namespace, choice, sample):
     return replace(choice, camera=camera, source=choice.source + ", its depth measured on its frames")
 
 
+def _once(sample):
+    """``sample`` (a callable giving frames), read at its first call and kept for the next."""
+    kept: list = []
+
+    def frames():
+        if not kept:
+            kept.append(list(sample()))
+        return kept[0]
+
+    return frames
+
+
+def _oriented(args: argparse.Namespace, choice, sample):
+    """``choice`` with its camera turned the other way up where its frames
+    (``sample()``) show their ground only turned by 180 deg
+    (:func:`~drivable.orientation.judge_orientation`), unless ``--upside-down``,
+    ``--upright`` or its camera file says which way up it is."""
+    from .cameras import orientation_recorded
+    from .orientation import judge_orientation
+
+    if args.upside_down is not None or orientation_recorded(args.data_dir, args.camera):
+        return choice
+    vote = judge_orientation(sample(), choice.camera, choice.geometry)
+    way = "upright" if choice.camera.upside_down else "upside down"
+    seen = f"{vote.turned} of the {vote.frames} frames looked at show{'s' if vote.turned == 1 else ''} the ground only turned by 180 deg"
+    if vote.other_way_up:
+        print(f"orientation: {seen}: the camera is taken as mounted {way} (--upright or --upside-down says which way up it is)")
+        return replace(choice, camera=replace(choice.camera, upside_down=not choice.camera.upside_down),
+                       source=f"{choice.source}, mounted {way} as its frames show")
+    if vote.turned:
+        print(f"warning: {seen}, {vote.as_taken} only as taken: if the camera is mounted {way}, label with "
+              f"{'--upright' if choice.camera.upside_down else '--upside-down'}")
+    return choice
+
+
 def _label_sample(args: argparse.Namespace, camera, refs=None):
     """The frames :func:`_calibrated` measures a folder's (``refs``) or a bag's camera
     on: spread over the folder or over the recording (its start is often the robot's
@@ -556,7 +594,8 @@ def _cmd_label(args: argparse.Namespace) -> int:
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
     if stream is None:
         _note_invalid_bands(refs[0], choice)
-    choice = _calibrated(args, choice, _label_sample(args, choice.camera, None if stream is not None else refs))
+    sample = _once(_label_sample(args, choice.camera, None if stream is not None else refs))
+    choice = _calibrated(args, _oriented(args, choice, sample), sample)
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size,
                    ground_tracking=args.ground_tracking, depth_smoothing=args.depth_smoothing, method=getattr(args, "method", "sslg"))
     if stream is not None:
@@ -899,8 +938,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     frames, choice, bag_stats, publish = _run_source(args)
     sslg, live = args.engine == "sslg" and choice is not None, _is_live(args.data_dir)
-    if sslg and not live:  # (a camera known by its intrinsics alone: its depth measured first, as label does)
-        choice = _calibrated(args, choice, _label_sample(args, choice.camera, None if is_bag(args.data_dir) else list_frames(args.data_dir)))
+    if sslg and not live:  # (which way up the camera is, and the depth of one known by its intrinsics alone, as label finds them)
+        sample = _once(_label_sample(args, choice.camera, None if is_bag(args.data_dir) else list_frames(args.data_dir)))
+        choice = _calibrated(args, _oriented(args, choice, sample), sample)
     engine, camera, geometry = _run_engine(args, choice)
     on_result = None
     if args.out is not None:

@@ -193,18 +193,22 @@ def band_note(valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -
 
 
 def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> list[str]:
-    """A warning where the first frame turned by 180 deg shows a ground line in its
-    v-disparity map (Eq. 5) with at least twice the drivable area the frame shows as
-    taken: the camera may be mounted the other way up than ``--upside-down`` says."""
+    """A warning where the first frame turned by 180 deg shows the ground with at least
+    twice the drivable area the frame shows as taken
+    (:func:`~drivable.orientation.shows_ground_only_turned`): the camera may be
+    mounted the other way up than taken, as ``label`` judges on five frames."""
+    from .orientation import shows_ground_only_turned
     from .sslg import generate_label, params_for_mode
 
     flipped = replace(choice.camera, upside_down=not choice.camera.upside_down)
     other = generate_label(rgb, depth_mm, params_for_mode("default"), flipped, choice.geometry)
-    share, other_share = (float((r.label == 1).mean()) if r.ok else 0.0 for r in (result, other))
-    if not (other.ok and other.ground_method == "v-disparity" and other_share >= 2 * share and other_share > 0.05):
+    if not shows_ground_only_turned(result, other, choice.camera):
         return []
+    share, other_share = (float((r.label == 1).mean()) if r.ok else 0.0 for r in (result, other))
     pose = other.camera_pose
-    flag = "without --upside-down (and without upside_down in its camera file)" if choice.camera.upside_down else "with --upside-down"
-    return [f"  warning: turned by 180 deg, this frame shows a ground line: the camera {pose['height_m']:.2f} m above it, "
+    flag = "--upright" if choice.camera.upside_down else "--upside-down"
+    way = "upright" if choice.camera.upside_down else "upside down"
+    return [f"  warning: turned by 180 deg, this frame shows the ground: the camera {pose['height_m']:.2f} m above it, "
             f"pitched {pose['pitch_deg']:.1f} deg, {100 * other_share:.0f} % drivable (as taken: {100 * share:.0f} %). "
-            f"If the camera is mounted {'upright' if choice.camera.upside_down else 'upside down'}, label {flag}"]
+            f"If the camera is mounted {way}, label with {flag}; label finds it where most of five frames show this "
+            f"and nothing (no flag, no upside_down in its camera file) says which way up the camera is"]
