@@ -285,3 +285,37 @@ def test_a_live_camera_known_by_its_intrinsics_alone_is_measured_on_its_first_fr
     law = json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["noise"]["quadratic_mm_per_m2"]
     own = d435.noise.sigma_mm(1000.0, d435)
     assert abs(law - own) < 0.15 * own
+
+
+def test_a_live_camera_hanging_upside_down_is_found_on_its_first_frames(tmp_path, monkeypatch, capsys):
+    """Nothing says which way up a driver's camera is: on its first frames (here five
+    in a row) it is judged both ways up, found hanging upside down, and the frames
+    after are labelled turned, their ground found, the camera's roll near 180 deg."""
+    import drivable.cli as cli
+    from drivable.cameras import CAMERAS
+    from drivable.dataset import list_frames, read_frame
+
+    d435 = CAMERAS["d435"]
+    data = tmp_path / "hanging"
+    assert main(["synth", "--n", "7", "--out", str(data), "--camera", "d435", "--mount", "robot", "--upside-down", "--quiet"]) == 0
+    frames = [(*read_frame(ref), 10**9 + k * 33_333_333) for k, ref in enumerate(list_frames(data))]
+    modules, send, published, _ = _stand_in_ros(TOPICS)
+    for name, module in modules.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    monkeypatch.setattr(sys.modules[__name__], "FX", d435.fx)
+    monkeypatch.setattr(cli, "NOISE_SAMPLE_EVERY", 1)
+    stop = threading.Event()
+    driver = threading.Thread(target=_driver, args=(send, published, frames, True, stop), daemon=True)
+    driver.start()
+    capsys.readouterr()
+    try:
+        code = main(["run", "ros2:/camera", "--out", str(tmp_path / "live"), "--max-frames", "7", "--quiet"])
+    finally:
+        stop.set()
+        driver.join(5)
+    out = capsys.readouterr().out
+    assert "7 frames (sslg)" in out and "the camera is taken as mounted upside down" in out
+    assert json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["upside_down"] is True
+    for k in (4, 5, 6):  # (from the fifth frame on)
+        record = json.loads((tmp_path / "live" / "label" / f"frame{k:06d}.json").read_text())
+        assert record["status"] == "ok" and abs(record["camera"]["roll_deg"]) > 170

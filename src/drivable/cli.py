@@ -514,15 +514,21 @@ def _once(sample):
     return frames
 
 
+def _orientation_given(args: argparse.Namespace) -> bool:
+    """Whether ``--upside-down``, ``--upright`` or the camera file says which way up the camera is."""
+    from .cameras import orientation_recorded
+
+    return args.upside_down is not None or orientation_recorded(args.data_dir, args.camera)
+
+
 def _oriented(args: argparse.Namespace, choice, sample):
     """``choice`` with its camera turned the other way up where its frames
     (``sample()``) show their ground only turned by 180 deg
     (:func:`~drivable.orientation.judge_orientation`), unless ``--upside-down``,
     ``--upright`` or its camera file says which way up it is."""
-    from .cameras import orientation_recorded
     from .orientation import judge_orientation
 
-    if args.upside_down is not None or orientation_recorded(args.data_dir, args.camera):
+    if _orientation_given(args):
         return choice
     vote = judge_orientation(sample(), choice.camera, choice.geometry)
     way = "upright" if choice.camera.upside_down else "upside down"
@@ -552,11 +558,12 @@ def _label_sample(args: argparse.Namespace, camera, refs=None):
 
 
 def _measured_live(args: argparse.Namespace, choice, engine, make_engine, on_camera):
-    """``run``'s engine for a live camera known by its intrinsics alone: its depth is
-    measured on its first frames while they are labelled (no frame waits for it).
-    Every 10th of its first ones is kept; once five are, :func:`_calibrated` measures
-    the camera on them, and from that frame on ``engine`` gives way to
-    ``make_engine(camera)`` with the camera measured (``on_camera(camera)`` is told)."""
+    """``run``'s engine for a live camera where nothing says which way up it is, or
+    known by its intrinsics alone: it is judged (:func:`_oriented`) and its depth
+    measured (:func:`_calibrated`) on its first frames while they are labelled (no
+    frame waits for it).  Every 10th of its first ones is kept; once five are, the
+    camera is found on them, and from that frame on ``engine`` gives way to
+    ``make_engine(camera)`` with the camera found (``on_camera(camera)`` is told)."""
     from .noise import SAMPLE_FRAMES
 
     state: dict = {"engine": engine, "kept": [], "seen": 0}
@@ -568,7 +575,7 @@ def _measured_live(args: argparse.Namespace, choice, engine, make_engine, on_cam
             state["seen"] += 1
             if len(state["kept"]) == SAMPLE_FRAMES:
                 kept, state["kept"] = state["kept"], None
-                measured = _calibrated(args, choice, lambda: kept)
+                measured = _calibrated(args, _oriented(args, choice, lambda: kept), lambda: kept)
                 if measured is not choice:
                     state["engine"] = make_engine(measured.camera)
                     on_camera(measured.camera)
@@ -957,7 +964,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         on_result = write_result
 
-    if sslg and live and _measures(args, choice):  # (measured on its first frames as they are labelled)
+    if sslg and live and (_measures(args, choice) or not _orientation_given(args)):  # (found on its first frames as they are labelled)
         from .runtime import sslg_engine
 
         def measured(camera):
