@@ -544,17 +544,24 @@ def _oriented(args: argparse.Namespace, choice, sample):
 
 
 def _label_sample(args: argparse.Namespace, camera, refs=None):
-    """The frames :func:`_calibrated` measures a folder's (``refs``) or a bag's camera
-    on: spread over the folder or over the recording (its start is often the robot's
-    room), or, where only a bag's first frames are labelled, every 10th of those."""
+    """The frames :func:`_oriented` and :func:`_calibrated` judge a folder's (``refs``)
+    or a bag's camera on: spread over the folder or over the recording (its start is
+    often the robot's room), or, where only a bag's first frames are labelled (or a
+    bag without its index, which would be read whole for each), every 10th of those."""
     from .noise import SAMPLE_FRAMES, folder_sample
 
     if refs is not None:
         return lambda: folder_sample(refs, camera, SAMPLE_FRAMES)
-    if getattr(args, "max_frames", None) is None:
-        return lambda: ((f.rgb, f.depth_mm) for f in _open_bag(args).spread(SAMPLE_FRAMES, start_s=args.start, end_s=args.end))
-    return lambda: ((f.rgb, f.depth_mm) for f in _open_bag(args).selected(
-        every=args.every * NOISE_SAMPLE_EVERY, start_s=args.start, end_s=args.end, max_frames=SAMPLE_FRAMES))
+
+    def bag_sample():
+        stream = _open_bag(args)
+        if getattr(args, "max_frames", None) is None and not stream.recovered:  # (a bag without its index is read whole to seek)
+            frames = stream.spread(SAMPLE_FRAMES, start_s=args.start, end_s=args.end)
+        else:
+            frames = stream.selected(every=args.every * NOISE_SAMPLE_EVERY, start_s=args.start, end_s=args.end, max_frames=SAMPLE_FRAMES)
+        return ((f.rgb, f.depth_mm) for f in frames)
+
+    return bag_sample
 
 
 def _measured_live(args: argparse.Namespace, choice, engine, make_engine, on_camera):
