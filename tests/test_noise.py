@@ -164,3 +164,21 @@ def test_a_bags_depth_is_measured_on_frames_spread_over_the_recording(tmp_path, 
     assert "depth noise measured on the ground of 5 frames" in capsys.readouterr().out
     assert main(["label", str(bag), "--out", str(tmp_path / "first"), "--max-frames", "3", "--quiet"]) == 0
     assert "depth noise measured on the ground of 1 frame:" in capsys.readouterr().out
+
+
+def test_label_warns_where_a_cameras_own_law_is_far_smaller_than_its_frames_measure(d435_cart, tmp_path, capsys):
+    """A D435's frames labelled with a camera file whose law is a D415-like 3 mm at 1 m
+    (a law of its own: kept) measure some three times it: label says so and names
+    the law measured; with the D435's own preset it says nothing."""
+    own = tmp_path / "camera.json"
+    own.write_text(json.dumps({"fx": D435.fx, "width": D435.width, "height": D435.height,
+                               "noise": {"kind": "quadratic", "quadratic_mm_per_m2": 3.0}}))
+    capsys.readouterr()
+    assert main(["label", str(d435_cart), "--out", str(tmp_path / "own"), "--camera", str(own), "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "warning: the depth noise measured on the ground of 5 frames" in said and "Labelling with --depth-noise" not in said
+    ratio = float(said.split("mm at 1 m, is ")[1].split("x the error law")[0])
+    assert ratio > NOISIER_THAN_LAW
+    assert json.loads((tmp_path / "own" / "camera.json").read_text())["camera"]["noise"]["quadratic_mm_per_m2"] == 3.0  # (kept)
+    assert main(["label", str(d435_cart), "--out", str(tmp_path / "d435"), "--camera", "d435", "--quiet"]) == 0
+    assert "depth noise" not in capsys.readouterr().out

@@ -469,10 +469,13 @@ def _calibrated(args: argparse.Namespace, choice, sample):
     """The camera with the depth error and range its frames show where only its
     intrinsics are known and default mode labels them (:mod:`drivable.noise`), each
     unless its flag gives it; ``sample()``: the ``(rgb, depth_mm)`` frames to measure
-    on (:func:`_label_sample`, :func:`_live_sample`), read only where it is measured."""
+    on (:func:`_label_sample`, or a live camera's first frames), read only where it is
+    measured.  A camera with an error law of its own (a preset, a camera file) keeps
+    it, with a warning where its frames measure far noisier (:func:`_warn_noisier`)."""
     from .noise import calibrated_camera
 
     if not _measures(args, choice):
+        _warn_noisier(args, choice, sample)
         return choice
     error_law, depth_range = args.depth_noise is None, args.max_depth_mm is None
     camera, found = calibrated_camera(choice.camera, sample(), choice.geometry, error_law=error_law, depth_range=depth_range)
@@ -500,6 +503,25 @@ def _calibrated(args: argparse.Namespace, choice, sample):
     if camera is choice.camera:
         return choice
     return replace(choice, camera=camera, source=choice.source + ", its depth measured on its frames")
+
+
+def _warn_noisier(args: argparse.Namespace, choice, sample) -> None:
+    """Where default mode labels with a camera's own error law (a preset, a camera
+    file; not one ``--depth-noise`` gives), measure it on ``sample()`` once and warn
+    where the frames are :data:`~drivable.noise.NOISIER_THAN_LAW` times noisier: the
+    camera may not be the one taken, or its depth filtered otherwise, and its far
+    ground's noise would become anomalies.  The law is kept."""
+    from .noise import measure_noise, noise_unknown
+
+    if getattr(args, "method", "sslg") != "sslg" or getattr(args, "mode", None) != "default" or args.depth_noise is not None \
+            or noise_unknown(choice.camera):
+        return
+    measured = measure_noise(sample(), choice.camera, choice.geometry)
+    if measured is not None and measured.noisier:
+        print(f"warning: the depth noise measured on the ground of {measured.frames} frame{'s' if measured.frames > 1 else ''}, "
+              f"{measured.measured_mm:.1f} mm at 1 m, is {measured.ratio:.1f}x the error law of camera {choice.camera.name} "
+              f"({measured.law_mm:.1f} mm): if the camera is another, or its depth noisier, give --camera or --depth-noise "
+              f"quadratic:{measured.measured_mm:.1f} (far ground's noise would be taken for anomalies)")
 
 
 def _once(sample):
