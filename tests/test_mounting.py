@@ -120,6 +120,8 @@ def test_synth_label_evaluate_and_info_of_an_upside_down_camera(tmp_path, capsys
     assert main(["info", str(data), "--camera", "d435"]) == 0  # (the camera file overridden: taken as upright)
     text = capsys.readouterr().out
     assert "turned by 180 deg, this frame shows the ground" in text and "--upside-down" in text
+    assert "label, on five frames" in text.split("turned by 180 deg, this frame")[1]  # (and what label finds on five)
+    assert "3 of the 3 frames looked at show the ground only turned by 180 deg: the camera is taken as mounted upside down" in text
     assert main(["info", str(data)]) == 0
     text = capsys.readouterr().out
     assert "mounted upside down" in text and "rolled 1" in text and "turned by 180 deg, this frame" not in text

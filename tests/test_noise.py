@@ -182,3 +182,12 @@ def test_label_warns_where_a_cameras_own_law_is_far_smaller_than_its_frames_meas
     assert json.loads((tmp_path / "own" / "camera.json").read_text())["camera"]["noise"]["quadratic_mm_per_m2"] == 3.0  # (kept)
     assert main(["label", str(d435_cart), "--out", str(tmp_path / "d435"), "--camera", "d435", "--quiet"]) == 0
     assert "depth noise" not in capsys.readouterr().out
+
+
+def test_the_sample_is_spread_over_a_folder_and_takes_each_of_a_few_frames(d415_wheelchair):
+    refs = list_frames(d415_wheelchair)
+    camera = CAMERAS["d415"]
+    assert len(list(folder_sample(refs[:3], camera))) == 3  # (each of three, not the first twice)
+    assert len(list(folder_sample(refs, camera, 2))) == 2 and len(list(folder_sample(refs[:1], camera))) == 1
+    first, last = (np.array_equal(a[1], b[1]) for a, b in zip(folder_sample(refs, camera, 2), folder_sample([refs[0], refs[-1]], camera)))
+    assert first and last

@@ -24,6 +24,8 @@ kept; the same command continues).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import os
 from itertools import islice
 import sys
@@ -946,6 +948,14 @@ def _cmd_info(args: argparse.Namespace) -> int:
     else:
         lines.append("no frame with colour and depth to look at")
     print("\n".join(lines))
+    if ok:  # (what label finds on its five frames: which way up the camera is, its depth)
+        print("label, on five frames spread over the source (as `label` in default mode looks at them first):")
+        as_label = argparse.Namespace(**{**vars(args), "mode": "default"})
+        sample = _once(_label_sample(as_label, choice.camera, None if is_bag(args.data_dir) else refs))
+        said = io.StringIO()
+        with contextlib.redirect_stdout(said):
+            _calibrated(as_label, _oriented(as_label, choice, sample), sample)
+        print("\n".join(f"  {line}" for line in said.getvalue().splitlines()) or "  the camera as taken above, nothing to add")
     return 0 if ok else 1
 
 

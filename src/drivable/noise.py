@@ -135,7 +135,8 @@ def folder_sample(refs, camera: CameraModel, count: int = SAMPLE_FRAMES) -> Iter
     from .dataset import DatasetError, read_frame
 
     paired = [r for r in refs if r.depth is not None]
-    for i in sorted({k * (len(paired) - 1) // max(count - 1, 1) for k in range(min(count, len(paired)))}):
+    taken = min(count, len(paired))
+    for i in sorted({k * (len(paired) - 1) // max(taken - 1, 1) for k in range(taken)}):
         try:
             rgb, depth = read_frame(paired[i])
         except (DatasetError, OSError):
