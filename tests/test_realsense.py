@@ -11,7 +11,7 @@ import pytest
 from drivable.cli import main
 from drivable.dataset import DatasetError
 from drivable.realsense import Calibration, Intrinsics, RealSenseBag, align_depth_to_colour, open_live_camera
-from drivable.streams import open_bag
+from drivable.streams import open_bag, registered_depth_mm
 
 DATA = Path(__file__).parent / "data" / "realsense"
 RECORDINGS = {"ros1": DATA / "sdk-ros1.bag", "ros2": DATA / "sdk-ros2.db3"}
@@ -132,7 +132,7 @@ def test_depth_units_other_than_millimetres_are_converted():
     i = Intrinsics(8, 6, 10.0, 10.0, 3.5, 2.5)
     bag = RealSenseBag(Path("x.bag"), "", "", None, 0, calibration=Calibration(i, i, depth_units_m=0.00025))
     raw = np.full((6, 8), 8000, np.uint16)  # 2 m
-    assert (bag._depth_mm(raw) == 2000).all()
+    assert (registered_depth_mm(raw, bag.calibration, colour_z=bag.colour_z) == 2000).all()
 
 
 class _FakeSDK:

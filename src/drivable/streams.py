@@ -358,27 +358,8 @@ class BagStream:
         return _stamp_ns(msg, t)
 
     def _registered(self, colour: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Colour and depth (mm) registered to it, from the decoded images: as
-        recorded, or registered on :attr:`calibration`; rectified where the colour
-        camera distorts (:attr:`colour_lens`)."""
-        lens = self.colour_lens
-        if self.calibration is None:
-            return rectified_as_recorded(colour, depth, lens)
-        c = self.calibration.colour
-        if colour.shape[:2] != (c.height, c.width):
-            raise ValueError(f"colour image is {colour.shape[1]}x{colour.shape[0]}, its camera info says {c.width}x{c.height}")
-        if self.depth_lens is not None:
-            depth = undistorted(depth, self.depth_lens)
-        depth = self._depth_mm(depth)  # (into the colour camera's pinhole where it distorts)
-        return (colour if lens is None else undistorted(colour, lens, nearest=False)), depth
-
-    def _depth_mm(self, raw: np.ndarray) -> np.ndarray:
-        """Depth in the recording's units registered to colour, in millimetres."""
-        aligned = align_depth_to_colour(raw, self.calibration, colour_z=self.colour_z)
-        scale = self.calibration.depth_units_m * 1000.0
-        if abs(scale - 1.0) < 1e-6:
-            return aligned
-        return np.clip(np.rint(aligned * scale), 0, np.iinfo(np.uint16).max).astype(np.uint16)
+        """Colour and depth (mm) registered to it (:func:`registered_to_colour`)."""
+        return registered_to_colour(colour, depth, self.calibration, self.depth_lens, self.colour_lens, colour_z=self.colour_z)
 
     def frames(self, start_s: float | None = None, end_s: float | None = None) -> Iterator[RGBDFrame]:
         """The paired frames in time order (``start_s``/``end_s``: seconds from the
@@ -409,6 +390,34 @@ class BagStream:
                     continue
                 yield RGBDFrame(index, colour, depth_mm, ts, td)
                 index += 1
+
+
+def registered_to_colour(colour: np.ndarray, depth: np.ndarray, calibration: Calibration | None, depth_lens: Intrinsics | None = None,
+                         colour_lens: Intrinsics | None = None, *, colour_z: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Colour and depth (mm) registered to it, from the decoded images: as recorded
+    (``calibration`` None), or the depth camera's (undistorted where ``depth_lens``
+    distorts) registered on ``calibration``; rectified where the colour camera
+    distorts (``colour_lens``).  ``colour_z``: registered depth holds the colour
+    camera's Z (False: the depth camera's, as the RealSense SDK's ``rs2::align``)."""
+    if calibration is None:
+        return rectified_as_recorded(colour, depth, colour_lens)
+    c = calibration.colour
+    if colour.shape[:2] != (c.height, c.width):
+        raise ValueError(f"colour image is {colour.shape[1]}x{colour.shape[0]}, its camera info says {c.width}x{c.height}")
+    if depth_lens is not None:
+        depth = undistorted(depth, depth_lens)
+    aligned = registered_depth_mm(depth, calibration, colour_z=colour_z)
+    return (colour if colour_lens is None else undistorted(colour, colour_lens, nearest=False)), aligned
+
+
+def registered_depth_mm(raw: np.ndarray, calibration: Calibration, *, colour_z: bool = True) -> np.ndarray:
+    """Depth in the recording's units (``calibration.depth_units_m``) registered to
+    colour, in millimetres."""
+    aligned = align_depth_to_colour(raw, calibration, colour_z=colour_z)
+    scale = calibration.depth_units_m * 1000.0
+    if abs(scale - 1.0) < 1e-6:
+        return aligned
+    return np.clip(np.rint(aligned * scale), 0, np.iinfo(np.uint16).max).astype(np.uint16)
 
 
 def open_bag(
@@ -501,10 +510,15 @@ def _transforms(reader) -> dict[tuple[str, str], tuple[np.ndarray, np.ndarray]]:
             continue  # (no connections would read every message)
         for conn, _, raw in islice(reader.messages(connections=conns), None if topic == "/tf_static" else TF_MESSAGES_READ):
             for tf in reader.deserialize(raw, conn.msgtype).transforms:
-                key = (_frame_id(tf), str(tf.child_frame_id).strip("/"))
-                t = tf.transform.translation
-                found.setdefault(key, (quaternion_matrix(tf.transform.rotation), np.array([t.x, t.y, t.z], float)))
+                key, motion = transform_of(tf)
+                found.setdefault(key, motion)
     return found
+
+
+def transform_of(tf) -> tuple[tuple[str, str], tuple[np.ndarray, np.ndarray]]:
+    """A ``geometry_msgs/TransformStamped`` as ``((parent, child), (R, t))``."""
+    t = tf.transform.translation
+    return (_frame_id(tf), str(tf.child_frame_id).strip("/")), (quaternion_matrix(tf.transform.rotation), np.array([t.x, t.y, t.z], float))
 
 
 EXTRINSICS_TOPIC_SUFFIX = "extrinsics/depth_to_color"
@@ -561,13 +575,21 @@ def depth_registration(reader, stream: BagStream, source: Path) -> tuple[Calibra
         raise DatasetError(f"{source}: depth {stream.depth_topic} (frame {depth_frame}) is not registered to colour {stream.rgb_topic} "
                            f"(frame {colour_frame}), and registering it needs {', '.join(missing)}; record the registered depth "
                            "(realsense-ros: align_depth.enable:=true) or give --depth-topic of one")
+    return calibration_of(first[depth_info], first[stream.info_topic], motion, f"{source}:{depth_info}", f"{source}:{stream.info_topic}")
+
+
+def calibration_of(depth_info, colour_info, motion: tuple[np.ndarray, np.ndarray], depth_source: str,
+                   colour_source: str) -> tuple[Calibration, Intrinsics | None]:
+    """Depth registered to colour from both cameras' ``camera_info`` and the motion
+    ``(R, t)`` of ``p_colour = R p_depth + t``: the calibration, and the depth
+    camera's distorted intrinsics (None where it has none).  :class:`DatasetError`
+    where a ``camera_info`` is unusable."""
     try:
-        lens = check_ros_intrinsics(intrinsics_of_camera_info(first[depth_info]), f"{source}:{depth_info}")
-        colour = check_ros_intrinsics(intrinsics_of_camera_info(first[stream.info_topic]), f"{source}:{stream.info_topic}")
+        lens = check_ros_intrinsics(intrinsics_of_camera_info(depth_info), depth_source)
+        colour = check_ros_intrinsics(intrinsics_of_camera_info(colour_info), colour_source)
     except ValueError as exc:
         raise DatasetError(str(exc)) from None
-    calibration = Calibration(pinhole(lens), pinhole(colour), motion[0], motion[1], MILLIMETRES)
-    return calibration, (lens if any(lens.coeffs) else None)
+    return Calibration(pinhole(lens), pinhole(colour), motion[0], motion[1], MILLIMETRES), (lens if any(lens.coeffs) else None)
 
 
 def _needs_scanning(path: Path) -> bool:
