@@ -319,3 +319,67 @@ def test_a_live_camera_hanging_upside_down_is_found_on_its_first_frames(tmp_path
     for k in (4, 5, 6):  # (from the fifth frame on)
         record = json.loads((tmp_path / "live" / "label" / f"frame{k:06d}.json").read_text())
         assert record["status"] == "ok" and abs(record["camera"]["roll_deg"]) > 170
+
+
+def _quaternion(rot: np.ndarray) -> "_Msg":
+    w = np.sqrt(max(1.0 + np.trace(rot), 1e-12)) / 2  # (the rotations here are far from 180 deg)
+    return _Msg(x=(rot[2, 1] - rot[1, 2]) / (4 * w), y=(rot[0, 2] - rot[2, 0]) / (4 * w), z=(rot[1, 0] - rot[0, 1]) / (4 * w), w=w)
+
+
+def test_a_drivers_depth_in_its_own_frame_is_registered_here_as_a_bags_is(tmp_path, monkeypatch):
+    """realsense-ros without align_depth publishes the depth camera's own depth: it is
+    taken, its camera_info and the latched /tf_static followed, and each frame's depth
+    registered to colour as a bag of the same messages registers it."""
+    import drivable.ros2live as live
+    from test_registration import COLOUR, DEPTH, LINK_TO_COLOUR, OPTICAL, _frames as scene_frames, _write_unregistered_bag
+
+    from drivable.streams import open_bag
+
+    graph = {f"{NS}/color/image_raw": "sensor_msgs/msg/Image", f"{NS}/depth/image_rect_raw": "sensor_msgs/msg/Image",
+             f"{NS}/color/camera_info": "sensor_msgs/msg/CameraInfo", f"{NS}/depth/camera_info": "sensor_msgs/msg/CameraInfo",
+             "/tf_static": "tf2_msgs/msg/TFMessage"}
+    modules, send, _, _ = _stand_in_ros(graph)
+    modules["tf2_msgs"], modules["tf2_msgs.msg"] = types.ModuleType("tf2_msgs"), types.ModuleType("tf2_msgs.msg")
+    modules["tf2_msgs.msg"].TFMessage = type("TFMessage", (_Msg,), {})
+    qos = modules["rclpy.qos"]
+    qos.QoSProfile = lambda **kw: _Msg(**kw)
+    qos.DurabilityPolicy, qos.ReliabilityPolicy = _Msg(TRANSIENT_LOCAL="transient local"), _Msg(RELIABLE="reliable")
+    for name, module in modules.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    frames = scene_frames(2)
+    colour_frame, depth_frame = "camera_color_optical_frame", "camera_depth_optical_frame"
+
+    def info(t, frame, intr):
+        k = np.array([intr.fx, 0, intr.ppx, 0, intr.fy, intr.ppy, 0, 0, 1.0])
+        return _Msg(header=_header(t, frame), height=intr.height, width=intr.width, distortion_model="plumb_bob", d=np.zeros(5), k=k,
+                    p=np.array([intr.fx, 0, intr.ppx, 0, 0, intr.fy, intr.ppy, 0, 0, 0, 1, 0.0]))
+
+    def stamped(parent, child, rot, t):
+        tr = _Msg(translation=_Msg(x=t[0], y=t[1], z=t[2]), rotation=_quaternion(rot))
+        return _Msg(header=_header(frames[0][2], parent), child_frame_id=child, transform=tr)
+
+    chain = [stamped("camera_link", "camera_depth_frame", np.eye(3), np.zeros(3)), stamped("camera_depth_frame", depth_frame, OPTICAL, np.zeros(3)),
+             stamped("camera_link", "camera_color_frame", *LINK_TO_COLOUR), stamped("camera_color_frame", colour_frame, OPTICAL, np.zeros(3))]
+
+    def driver():
+        send("/tf_static", _Msg(transforms=chain))
+        for rgb, depth, t in frames:
+            send(f"{NS}/color/camera_info", info(t, colour_frame, COLOUR))
+            send(f"{NS}/depth/camera_info", info(t, depth_frame, DEPTH))
+            send(f"{NS}/color/image_raw", _Msg(**{**vars(_image(t, rgb, "rgb8")), "header": _header(t, colour_frame)}))
+            send(f"{NS}/depth/image_rect_raw", _Msg(**{**vars(_image(t + 10**6, depth, "16UC1")), "header": _header(t + 10**6, depth_frame)}))
+            time.sleep(0.3)
+
+    threading.Thread(target=driver, daemon=True).start()
+    stream = live.open_ros2("ros2:/camera")
+    assert stream.registers and stream.depth_topic == f"{NS}/depth/image_rect_raw" and stream.depth_info_topic == f"{NS}/depth/camera_info"
+    got = []
+    for frame in stream.frames():
+        got.append(frame)
+        if len(got) == 2:
+            break
+    bag = open_bag(_write_unregistered_bag(tmp_path / "b", frames))
+    recorded = list(bag.frames())
+    assert stream._calibration is not None and np.allclose(stream._calibration.rotation, bag.calibration.rotation)
+    for a, b in zip(got, recorded):
+        assert a.depth_mm.shape == (COLOUR.height, COLOUR.width) and np.array_equal(a.depth_mm, b.depth_mm) and np.array_equal(a.rgb, b.rgb)

@@ -856,7 +856,8 @@ def _run_source(args: argparse.Namespace):
 
         live = open_ros2(str(args.data_dir), args.rgb_topic, args.depth_topic, args.info_topic, args.tolerance_ms)
         choice = _camera_choice(args, None, None, base=(live.camera(), f"ros2:{live.info_topic}"))
-        print(f"ros2: {live.rgb_topic} and {live.depth_topic}; camera {choice.camera.name} ({choice.source}); "
+        registered = f" (the depth camera's own: registered to colour here, by {live.depth_info_topic} and /tf_static)" if live.registers else ""
+        print(f"ros2: {live.rgb_topic} and {live.depth_topic}{registered}; camera {choice.camera.name} ({choice.source}); "
               f"results on {', '.join(RESULT_TOPICS)}")
         return islice((f for f in live.frames() if f.index % args.every == 0), args.max_frames), choice, live.stats, live.publish
     if is_bag(args.data_dir):

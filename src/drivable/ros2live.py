@@ -9,11 +9,13 @@ dependency: nothing here imports it until a ``ros2`` source is opened.  Topics a
 found as in a bag (:data:`~drivable.streams.COLOR_TOPIC_SUFFIXES`, the depth topic
 beside the colour one), under the namespace given.  A live stream never queues:
 while a frame is labelled, only the newest colour-depth pair is kept, and the pairs
-it replaces are counted as dropped.  Depth must be registered to colour (the
-driver's ``aligned_depth_to_color``, ``depth_registered``...): a depth topic in the
-depth camera's own frame is refused by name, as no ``/tf`` is followed live.  As
-from a bag, depth on another grid of the colour's view is resampled onto it, and
-where the colour ``camera_info`` has lens distortion both are rectified to its ``K``.
+it replaces are counted as dropped.  Depth registered to colour by the driver (its
+``aligned_depth_to_color``, ``depth_registered``...) is taken first; where the driver
+publishes only the depth camera's own (realsense-ros without ``align_depth``), that
+is registered here as in a bag: from both cameras' ``camera_info`` and the transform
+between their frames on ``/tf_static`` (or ``/tf``).  As from a bag, depth on another
+grid of the colour's view is resampled onto it, and where the colour ``camera_info``
+has lens distortion both are rectified to its ``K``.
 """
 
 from __future__ import annotations
@@ -29,9 +31,9 @@ import numpy as np
 
 from .dataset import DatasetError
 from .geometry import CameraModel
-from .registration import Intrinsics, check_ros_intrinsics, intrinsics_of_camera_info, rectified_as_recorded
-from .streams import COLOR_TOPIC_SUFFIXES, DEPTH_TOPIC_SUFFIXES, IMAGE_TYPES, UNREGISTERED_DEPTH_SUFFIXES, RGBDFrame, ResultBag, \
-    _info_topic_of, _matching, _stamp_ns, camera_of_info, decode_image
+from .registration import Calibration, Intrinsics, check_ros_intrinsics, intrinsics_of_camera_info, transform_between
+from .streams import COLOR_TOPIC_SUFFIXES, DEPTH_TOPIC_SUFFIXES, IMAGE_TYPES, TF_TOPICS, UNREGISTERED_DEPTH_SUFFIXES, RGBDFrame, ResultBag, \
+    _frame_id, _info_topic_of, _matching, _stamp_ns, calibration_of, camera_of_info, decode_image, registered_to_colour, transform_of
 
 __all__ = ["LiveRos2", "open_ros2", "RESULT_TOPICS", "DISCOVERY_S", "SILENCE_S"]
 
@@ -41,6 +43,9 @@ DISCOVERY_S = 5.0
 """How long the ROS graph is waited on for the camera's topics, and then for its first ``camera_info``."""
 SILENCE_S = 5.0
 """A stream that sends no pair for this long ends the run with a message."""
+OWN_DEPTH_AFTER_S = 1.0
+"""A depth topic in the depth camera's own frame is taken (and registered here) where
+no registered one has shown in the graph this long."""
 
 
 def _rclpy():
@@ -86,6 +91,14 @@ class LiveRos2:
     _initialised: bool = False
     _lens: Intrinsics | None = None
     """The colour camera where its ``camera_info`` has lens distortion (frames are rectified to its ``K``)."""
+    registers: bool = False
+    """The depth topic is the depth camera's own: each frame's depth is registered to colour here."""
+    depth_info_topic: str | None = None
+    _colour_info: object = None
+    _depth_info: object = None
+    _transforms: dict = field(default_factory=dict)
+    _calibration: Calibration | None = None
+    _depth_lens: Intrinsics | None = None
 
     def start(self) -> "LiveRos2":
         rclpy = _rclpy()
@@ -116,10 +129,38 @@ class LiveRos2:
             self._node.create_subscription(kinds[msgtype], topic, lambda msg, k=kind, t=msgtype: self._on_image(k, t, msg),
                                            qos_profile_sensor_data)
         self._node.create_subscription(CameraInfo, self.info_topic, self._on_info, qos_profile_sensor_data)
+        if self.registers:
+            self._follow_registration(topics, CameraInfo)
         self._publishers = [self._node.create_publisher(ty, topic, 10) for ty, topic in zip((Image, Image, String), RESULT_TOPICS)]
         self._wait(lambda: self._camera is not None, DISCOVERY_S,
                    f"no camera_info on {self.info_topic} within {DISCOVERY_S:.0f} s (the colour camera's; give --info-topic)")
+        if self.registers:
+            self._wait(lambda: self._depth_info is not None, DISCOVERY_S,
+                       f"no camera_info on {self.depth_info_topic} within {DISCOVERY_S:.0f} s (the depth camera's, to register "
+                       f"{self.depth_topic} to colour)")
         return self
+
+    def _follow_registration(self, topics: dict[str, str], CameraInfo) -> None:
+        """Subscribe to what registering the depth camera's own depth needs: its
+        ``camera_info`` and the transforms (``/tf_static`` latched, ``/tf``)."""
+        self.depth_info_topic = _info_topic_of(self.depth_topic, topics)
+        if self.depth_info_topic is None:
+            self.close()
+            raise DatasetError(f"ros2: {self.depth_topic} is in the depth camera's own frame, and no camera_info beside it to "
+                               "register it to colour; have the driver register it (realsense-ros: align_depth.enable:=true)")
+        from rclpy.qos import qos_profile_sensor_data
+
+        try:
+            from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+            from tf2_msgs.msg import TFMessage
+        except ImportError as exc:
+            self.close()
+            raise DatasetError(f"ros2: registering {self.depth_topic} to colour needs tf2_msgs ({exc}); or have the driver register "
+                               "it (realsense-ros: align_depth.enable:=true)") from None
+        self._node.create_subscription(CameraInfo, self.depth_info_topic, self._on_depth_info, qos_profile_sensor_data)
+        latched = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+        for topic in TF_TOPICS:
+            self._node.create_subscription(TFMessage, topic, self._on_tf, latched if topic == "/tf_static" else QoSProfile(depth=100))
 
     def _spin(self) -> None:
         try:
@@ -129,26 +170,27 @@ class LiveRos2:
 
     def _discover(self) -> dict[str, str]:
         """The image and info topics of the graph (waited on), and the ones this stream takes."""
-        deadline = time.monotonic() + DISCOVERY_S
+        started = time.monotonic()
         while True:
             graph = {name: types[0] for name, types in self._node.get_topic_names_and_types() if types}
             topics = {t: ty for t, ty in graph.items() if not self.namespace or t.startswith(self.namespace + "/")}
             images = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
             rgb = self.rgb_topic or _matching(images, COLOR_TOPIC_SUFFIXES)
             depth = self.depth_topic or _matching(images, DEPTH_TOPIC_SUFFIXES, near=rgb or "")
-            if (rgb and depth) or time.monotonic() > deadline:
+            own = None if depth else _matching(images, UNREGISTERED_DEPTH_SUFFIXES, near=rgb or "")
+            waited = time.monotonic() - started
+            if (rgb and (depth or (own and waited > OWN_DEPTH_AFTER_S))) or waited > DISCOVERY_S:
                 break
             time.sleep(0.1)
+        if depth is None and own is not None:  # (the depth camera's own: registered here)
+            depth, self.registers = own, True
         where = f"under {self.namespace}" if self.namespace else "in the ROS graph"
         for given, found, flag in ((self.rgb_topic, rgb, "--rgb-topic"), (self.depth_topic, depth, "--depth-topic")):
             if given is not None and given not in graph:
                 raise DatasetError(f"ros2: no topic {given} (image topics {where}: {', '.join(images) or 'none'})")
             if found is None:
-                unregistered = _matching(images, UNREGISTERED_DEPTH_SUFFIXES, near=rgb or "") if flag == "--depth-topic" else None
-                hint = (f"; {unregistered} is in the depth camera's own frame: have the driver register it "
-                        "(realsense-ros: align_depth.enable:=true)" if unregistered else "")
-                raise DatasetError(f"ros2: no {'colour' if flag == '--rgb-topic' else 'registered depth'} topic {where} within "
-                                   f"{DISCOVERY_S:.0f} s; give {flag} (image topics: {', '.join(images) or 'none'}){hint}")
+                raise DatasetError(f"ros2: no {'colour' if flag == '--rgb-topic' else 'depth'} topic {where} within "
+                                   f"{DISCOVERY_S:.0f} s; give {flag} (image topics: {', '.join(images) or 'none'})")
         self.rgb_topic, self.depth_topic = rgb, depth
         if self.info_topic is None:
             self.info_topic = _info_topic_of(rgb, graph)
@@ -173,8 +215,38 @@ class LiveRos2:
                 self.stats.undecodable.append(str(exc))
                 self._lens = None
             with self._ready:
-                self._camera = camera
+                self._camera, self._colour_info = camera, msg
                 self._ready.notify_all()
+
+    def _on_depth_info(self, msg) -> None:
+        with self._ready:
+            if self._depth_info is None:
+                self._depth_info = msg
+                self._ready.notify_all()
+
+    def _on_tf(self, msg) -> None:
+        with self._ready:
+            for tf in msg.transforms:
+                key, motion = transform_of(tf)
+                self._transforms.setdefault(key, motion)
+            self._ready.notify_all()
+
+    def _registration(self, rgb, depth) -> None:
+        """The calibration that registers the depth camera's images to colour, from the
+        first pair's frames and the transform between them (waited on)."""
+        colour_frame, depth_frame = _frame_id(rgb), _frame_id(depth)
+        if not colour_frame or not depth_frame or colour_frame == depth_frame:
+            self.registers = False  # (the same frame: registered as published)
+            return
+        with self._ready:
+            self._ready.wait_for(lambda: transform_between(self._transforms, depth_frame, colour_frame) is not None, timeout=DISCOVERY_S)
+            motion = transform_between(self._transforms, depth_frame, colour_frame)
+        if motion is None:
+            raise DatasetError(f"ros2: depth {self.depth_topic} (frame {depth_frame}) is not registered to colour (frame "
+                               f"{colour_frame}), and no transform between them came on {' or '.join(TF_TOPICS)} within "
+                               f"{DISCOVERY_S:.0f} s; have the driver register it (realsense-ros: align_depth.enable:=true)")
+        self._calibration, self._depth_lens = calibration_of(self._depth_info, self._colour_info, motion, f"ros2:{self.depth_info_topic}",
+                                                             f"ros2:{self.info_topic}")
 
     def _on_image(self, kind: str, msgtype: str, msg) -> None:
         stamp = _stamp_ns(msg, time.time_ns())
@@ -202,9 +274,11 @@ class LiveRos2:
                     (t_rgb, ty_rgb, rgb), (t_depth, ty_depth, depth) = self._pair
                     self._pair = None
                 self._frame_id = str(getattr(getattr(rgb, "header", None), "frame_id", "") or "camera")
+                if self.registers and self._calibration is None:
+                    self._registration(rgb, depth)
                 try:
-                    colour, depth_mm = rectified_as_recorded(decode_image(rgb, ty_rgb, depth=False), decode_image(depth, ty_depth, depth=True),
-                                                             self._lens)
+                    colour, depth_mm = registered_to_colour(decode_image(rgb, ty_rgb, depth=False), decode_image(depth, ty_depth, depth=True),
+                                                            self._calibration, self._depth_lens, self._lens)
                     frame = RGBDFrame(index, colour, depth_mm, t_rgb, t_depth)
                 except ValueError as exc:
                     self.stats.undecodable.append(f"ros2 frame at {t_rgb / 1e9:.3f} s: {exc}")
