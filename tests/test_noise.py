@@ -191,3 +191,16 @@ def test_the_sample_is_spread_over_a_folder_and_takes_each_of_a_few_frames(d415_
     assert len(list(folder_sample(refs, camera, 2))) == 2 and len(list(folder_sample(refs[:1], camera))) == 1
     first, last = (np.array_equal(a[1], b[1]) for a, b in zip(folder_sample(refs, camera, 2), folder_sample([refs[0], refs[-1]], camera)))
     assert first and last
+
+
+def test_label_warns_where_the_depth_units_look_wrong(d415_wheelchair, tmp_path, capsys):
+    """Depth units ten times too small make the camera ten times too low (under the
+    anomaly height); twenty times too large leave most depth beyond the camera's range."""
+    capsys.readouterr()
+    assert main(["label", str(d415_wheelchair), "--out", str(tmp_path / "mm"), "--quiet"]) == 0
+    assert "are the depth units right" not in capsys.readouterr().out
+    main(["label", str(d415_wheelchair), "--out", str(tmp_path / "small"), "--depth-scale", "0.1", "--quiet"])
+    said = capsys.readouterr().out
+    assert "the camera is found 0.0" in said and "under 0.05 m: are the depth units right" in said and "depth noise" not in said
+    main(["label", str(d415_wheelchair), "--out", str(tmp_path / "large"), "--depth-scale", "20", "--quiet"])
+    assert "lies outside the camera's range" in capsys.readouterr().out

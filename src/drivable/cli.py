@@ -472,12 +472,11 @@ def _calibrated(args: argparse.Namespace, choice, sample):
     intrinsics are known and default mode labels them (:mod:`drivable.noise`), each
     unless its flag gives it; ``sample()``: the ``(rgb, depth_mm)`` frames to measure
     on (:func:`_label_sample`, or a live camera's first frames), read only where it is
-    measured.  A camera with an error law of its own (a preset, a camera file) keeps
-    it, with a warning where its frames measure far noisier (:func:`_warn_noisier`)."""
+    measured (a camera with an error law of its own, a preset or a camera file, keeps
+    it: :func:`_warn_implausible`)."""
     from .noise import calibrated_camera
 
     if not _measures(args, choice):
-        _warn_noisier(args, choice, sample)
         return choice
     error_law, depth_range = args.depth_noise is None, args.max_depth_mm is None
     camera, found = calibrated_camera(choice.camera, sample(), choice.geometry, error_law=error_law, depth_range=depth_range)
@@ -507,19 +506,46 @@ def _calibrated(args: argparse.Namespace, choice, sample):
     return replace(choice, camera=camera, source=choice.source + ", its depth measured on its frames")
 
 
-def _warn_noisier(args: argparse.Namespace, choice, sample) -> None:
-    """Where default mode labels with a camera's own error law (a preset, a camera
-    file; not one ``--depth-noise`` gives), measure it on ``sample()`` once and warn
-    where the frames are :data:`~drivable.noise.NOISIER_THAN_LAW` times noisier: the
-    camera may not be the one taken, or its depth filtered otherwise, and its far
-    ground's noise would become anomalies.  The law is kept."""
-    from .noise import measure_noise, noise_unknown
+def _warn_implausible(args: argparse.Namespace, choice, sample) -> None:
+    """Label ``sample()`` once with the camera taken and warn where what its frames
+    show contradicts it: the camera found over :data:`~drivable.info.HIGHEST_MOUNT_M`
+    above the ground, or under the anomaly height (wrong depth units show as a camera
+    several times too high or too low), most
+    depth outside the camera's range (so do units far too small), or,
+    where default mode labels with the camera's own error law (a preset, a camera
+    file; not one ``--depth-noise`` gives), a depth noise on the ground
+    :data:`~drivable.noise.NOISIER_THAN_LAW` times that law or more (the camera may
+    not be the one taken; its far ground's noise would become anomalies).  Nothing
+    is changed."""
+    import numpy as np
 
-    if getattr(args, "method", "sslg") != "sslg" or getattr(args, "mode", None) != "default" or args.depth_noise is not None \
-            or noise_unknown(choice.camera):
+    from .info import HIGHEST_MOUNT_M
+    from .labels import ANOMALY_HEIGHT_MM
+    from .noise import NoiseMeasurement, ground_noise, labelled_frames, noise_unknown
+
+    if getattr(args, "method", "sslg") != "sslg":
         return
-    measured = measure_noise(sample(), choice.camera, choice.geometry)
-    if measured is not None and measured.noisier:
+    frames = list(sample())
+    valid = [float(choice.camera.valid_depth(depth).mean()) for _, depth in frames]
+    if valid and float(np.median(valid)) < 0.2:
+        print(f"warning: most depth of the {len(valid)} frames looked at lies outside the camera's range "
+              f"({choice.camera.min_depth_mm / 1000:g}-{choice.camera.max_depth_mm / 1000:g} m; {float(np.median(valid)):.0%} in it, "
+              f"median): are the depth units right (--depth-scale MM_PER_UNIT; now {choice.camera.depth_scale_mm:g} mm a unit)?")
+    results = labelled_frames(frames, choice.camera, choice.geometry)
+    heights = [r.camera_pose["height_m"] for r in results if np.isfinite(r.camera_pose.get("height_m", np.nan))]
+    height = float(np.median(heights)) if heights else None
+    if height is not None and not ANOMALY_HEIGHT_MM / 1000 <= height <= HIGHEST_MOUNT_M:
+        print(f"warning: on the {len(heights)} frames looked at the camera is found {height:.2f} m above the ground (median), "
+              f"{'over' if height > HIGHEST_MOUNT_M else 'under'} {HIGHEST_MOUNT_M if height > HIGHEST_MOUNT_M else ANOMALY_HEIGHT_MM / 1000:g} m: "
+              f"are the depth units right (--depth-scale MM_PER_UNIT; now {choice.camera.depth_scale_mm:g} mm a unit)?")
+        return
+    if getattr(args, "mode", None) != "default" or args.depth_noise is not None or noise_unknown(choice.camera):
+        return
+    noises = [n for n in (ground_noise(r, choice.camera, choice.geometry) for r in results) if n is not None]
+    if not noises:
+        return
+    measured = NoiseMeasurement(float(np.median([n[0] for n in noises])), float(np.median([n[1] for n in noises])), len(noises))
+    if measured.noisier:
         print(f"warning: the depth noise measured on the ground of {measured.frames} frame{'s' if measured.frames > 1 else ''}, "
               f"{measured.measured_mm:.1f} mm at 1 m, is {measured.ratio:.1f}x the error law of camera {choice.camera.name} "
               f"({measured.law_mm:.1f} mm): if the camera is another, or its depth noisier, give --camera or --depth-noise "
@@ -634,6 +660,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
         _note_invalid_bands(refs[0], choice)
     sample = _once(_label_sample(args, choice.camera, None if stream is not None else refs))
     choice = _calibrated(args, _oriented(args, choice, sample), sample)
+    _warn_implausible(args, choice, sample)
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size,
                    ground_tracking=args.ground_tracking, depth_smoothing=args.depth_smoothing, method=getattr(args, "method", "sslg"))
     if stream is not None:
@@ -955,7 +982,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         sample = _once(_label_sample(as_label, choice.camera, None if is_bag(args.data_dir) else refs))
         said = io.StringIO()
         with contextlib.redirect_stdout(said):
-            _calibrated(as_label, _oriented(as_label, choice, sample), sample)
+            _warn_implausible(as_label, _calibrated(as_label, _oriented(as_label, choice, sample), sample), sample)
         print("\n".join(f"  {line}" for line in said.getvalue().splitlines()) or "  the camera as taken above, nothing to add")
     return 0 if ok else 1
 
@@ -988,6 +1015,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if sslg and not live:  # (which way up the camera is, and the depth of one known by its intrinsics alone, as label finds them)
         sample = _once(_label_sample(args, choice.camera, None if is_bag(args.data_dir) else list_frames(args.data_dir)))
         choice = _calibrated(args, _oriented(args, choice, sample), sample)
+        _warn_implausible(args, choice, sample)
     engine, camera, geometry = _run_engine(args, choice)
     on_result = None
     if args.out is not None:
