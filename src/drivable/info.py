@@ -193,9 +193,8 @@ def band_note(valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -
 
 
 def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> list[str]:
-    """A warning where the first frame turned by 180 deg shows the ground with at least
-    twice the drivable area the frame shows as taken
-    (:func:`~drivable.orientation.shows_ground_only_turned`): the camera may be
+    """A warning where the first frame turned by 180 deg shows the ground and the frame
+    as taken none (:func:`~drivable.orientation.shows_ground_only_turned`): the camera may be
     mounted the other way up than taken, as ``label`` judges on five frames."""
     from .orientation import shows_ground_only_turned
     from .sslg import generate_label, params_for_mode

@@ -20,13 +20,11 @@ import numpy as np
 
 from .geometry import CameraModel, FrameError, FrameGeometry
 
-__all__ = ["OrientationVote", "judge_orientation", "shows_ground_only_turned", "TURNED_MIN_SHARE", "TURNED_FACTOR", "TURNED_MAJORITY"]
+__all__ = ["OrientationVote", "judge_orientation", "shows_ground_only_turned", "TURNED_MIN_SHARE", "TURNED_MAJORITY"]
 
 TURNED_MIN_SHARE = 0.05
-"""A frame turned by 180 deg shows its ground where its v-disparity line (Eq. 5)
-gives at least this share of the frame drivable ..."""
-TURNED_FACTOR = 2.0
-"""... and at least this many times the drivable area the frame shows the other way up."""
+"""A frame turned by 180 deg shows its ground where the ground found gives at least
+this share of the frame drivable (and the frame as taken shows none)."""
 TURNED_MAJORITY = 0.6
 """A camera is taken as the other way up where at least this share of the frames
 looked at (and two of them) show their ground only turned, and none only as taken."""
@@ -46,14 +44,15 @@ def _drivable_share(result, camera: CameraModel) -> float:
 
 def shows_ground_only_turned(as_taken, turned, camera: CameraModel) -> bool:
     """Whether the label generator's result on a frame ``turned`` by 180 deg (the
-    ``camera`` as taken, turned) shows the ground with :data:`TURNED_FACTOR` times
-    the drivable area of the result ``as_taken`` (and at least
-    :data:`TURNED_MIN_SHARE` of the frame): the ground of a camera mounted the
-    other way up than taken.  A result whose ground says the camera is the other
-    way up than it was taken for (its roll) shows none."""
+    ``camera`` as taken, turned) shows the ground (at least :data:`TURNED_MIN_SHARE`
+    of the frame drivable) where the result ``as_taken`` shows none: the ground of a
+    camera mounted the other way up than taken.  A result whose ground says the
+    camera is the other way up than it was taken for (its roll) shows none.  (A
+    frame that shows a ground both ways, an upright camera's floor as taken and its
+    ceiling turned, tells nothing.)"""
     flipped = replace(camera, upside_down=not camera.upside_down)
     share, turned_share = _drivable_share(as_taken, camera), _drivable_share(turned, flipped)
-    return turned_share >= TURNED_FACTOR * share and turned_share > TURNED_MIN_SHARE
+    return share == 0.0 and turned_share > TURNED_MIN_SHARE
 
 
 @dataclass(frozen=True)
