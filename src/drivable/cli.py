@@ -508,15 +508,15 @@ def _calibrated(args: argparse.Namespace, choice, sample):
 
 def _warn_implausible(args: argparse.Namespace, choice, sample) -> None:
     """Label ``sample()`` once with the camera taken and warn where what its frames
-    show contradicts it: the camera found over :data:`~drivable.info.HIGHEST_MOUNT_M`
-    above the ground, or under the anomaly height (wrong depth units show as a camera
-    several times too high or too low), most
-    depth outside the camera's range (so do units far too small), or,
-    where default mode labels with the camera's own error law (a preset, a camera
-    file; not one ``--depth-noise`` gives), a depth noise on the ground
-    :data:`~drivable.noise.NOISIER_THAN_LAW` times that law or more (the camera may
-    not be the one taken; its far ground's noise would become anomalies).  Nothing
-    is changed."""
+    show contradicts it (nothing is changed):
+
+    - most depth outside the camera's range, or the camera found over
+      :data:`~drivable.info.HIGHEST_MOUNT_M` above the ground or under the anomaly
+      height: wrong depth units show so (a camera several times too high or too low);
+    - where default mode labels with the camera's own error law (a preset, a camera
+      file; not one ``--depth-noise`` gives): a depth noise on the ground
+      :data:`~drivable.noise.NOISIER_THAN_LAW` times that law or more (the camera may
+      not be the one taken; its far ground's noise would become anomalies)."""
     import numpy as np
 
     from .info import HIGHEST_MOUNT_M
