@@ -236,3 +236,17 @@ def test_info_measures_the_depth_noise_on_the_ground_and_warns_where_the_law_is_
     assert main(["info", str(gmrpd_dir)]) == 0
     out = capsys.readouterr().out
     assert "depth noise on the ground: " in out and "noisier on the ground" not in out
+
+
+def test_run_takes_the_camera_of_a_folder_without_one_as_label_does(tmp_path):
+    """640x480 frames with no camera file: label takes a camera of the D415's field of
+    view sized to them; run took GMRPD's 1280x720 D415 and refused every frame.  Now
+    both label the frames alike."""
+    data = tmp_path / "small"
+    assert main(["synth", "--n", "2", "--out", str(data), "--camera", "kinect", "--mount", "robot", "--quiet"]) == 0
+    (data / "camera.json").unlink()
+    assert main(["label", str(data), "--out", str(tmp_path / "labels"), "--quiet"]) == 0
+    assert main(["run", str(data), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    for k in range(2):
+        assert np.array_equal(read_label(tmp_path / "labels" / "label" / f"synth{k:05d}.png"),
+                              read_label(tmp_path / "run" / "label" / f"frame{k:06d}.png"))

@@ -893,7 +893,8 @@ def _run_source(args: argparse.Namespace):
         choice = _camera_choice(args, None, None, base=(cam, f"{args.data_dir}:{stream.info_topic or stream.rgb_topic}")) if cam or _camera_flags_given(args) else None
         return stream.selected(args.every, args.start, args.end, args.max_frames), choice, stream.stats, None
     refs = list_frames(args.data_dir)
-    choice = _camera_choice(args, args.data_dir, refs[0].rgb) if _camera_given(args, args.data_dir) else None
+    # (the label generator takes the camera as label does; a network, where none is given, its checkpoint's)
+    choice = _camera_choice(args, args.data_dir, refs[0].rgb) if args.engine == "sslg" or _camera_given(args, args.data_dir) else None
     def stamp(k: int, ref) -> int:  # (a folder named by times gives them; else 30 fps)
         return ref.stamp_ns if ref.stamp_ns is not None else int(k * 1e9 / 30)
 
