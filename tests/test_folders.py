@@ -205,6 +205,8 @@ def test_info_names_the_depth_cameras_invalid_bands_and_a_crop_without_them(gmrp
     and labelled in it the frames score clearly better than whole."""
     assert main(["info", str(gmrpd_dir)]) == 0
     assert "invalid bands" not in capsys.readouterr().out
+    assert main(["info", str(gmrpd_dir), "--fx", "1367.665"]) == 0  # (its crop less two columns: no note of "0 %")
+    assert "invalid bands" not in capsys.readouterr().out
     assert main(["info", str(gmrpd_dir), "--crop", "0", "720", "0", "1280"]) == 0
     note = capsys.readouterr().out.split("give --crop ")[1].split()[:4]
     r0, r1, c0, c1 = map(int, note)

@@ -23,6 +23,9 @@ __all__ = ["folder_lines", "bag_lines", "camera_lines", "first_frame_lines", "in
 HIGHEST_MOUNT_M = 2.5
 """Above this a camera is not a wheelchair's or a ground robot's (the mountings tested
 reach 2 m): the depth units or the focal length are more likely wrong."""
+BAND_NOTE_MIN_SHARE = 0.01
+"""Invalid bands are noted where a crop without them would leave out at least this
+share of the processed part (GMRPD's own crop holds 0.2 %: two columns)."""
 
 
 def folder_lines(root, refs: list[FrameRef]) -> list[str]:
@@ -188,6 +191,8 @@ def band_note(valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -
         return []
     h, w = valid.shape
     cut = 1 - (crop[1] - crop[0]) * (crop[3] - crop[2]) / ((g1 - g0) * (h1 - h0))
+    if cut < BAND_NOTE_MIN_SHARE:  # (a band a few pixels wide at an edge of the crop: nothing to leave out)
+        return []
     return [f"  note: the depth camera measures little in {100 * cut:.0f} % of the processed part of this {w}x{h} frame "
             f"(its invalid bands): those pixels are labelled unknown. To leave them out, give --crop {' '.join(map(str, crop))}"]
 
