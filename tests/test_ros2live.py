@@ -252,34 +252,45 @@ def test_live_frames_are_rectified_and_brought_to_the_colour_grid_as_a_bags_are(
     assert frame.depth_mm.shape == (h, w) and (frame.depth_mm > 0).mean() > 0.5
 
 
-def test_a_live_camera_known_by_its_intrinsics_alone_is_measured_on_its_first_frames(tmp_path, monkeypatch, capsys):
-    """A ROS 2 driver's camera_info gives the intrinsics but no baseline: a D435's
-    depth is taken for the generic law, 3.4x too small.  Its first frames are labelled
-    as they come while every 10th is kept (here every one); once five are, its depth
-    is measured on them, and the frames after are labelled with the law measured,
-    which the output's camera.json records."""
+def _run_live_synth(tmp_path, monkeypatch, capsys, synth_flags: list[str], n: int) -> tuple[int, str]:
+    """``run ros2:/camera`` on ``n`` synthetic D435 frames (``drivable synth`` with
+    ``synth_flags``) sent paced by a stand-in driver whose camera_info gives the
+    D435's focal length alone; every frame kept for the first-frame judgements.
+    The run's exit code and what it printed."""
     import drivable.cli as cli
     from drivable.cameras import CAMERAS
     from drivable.dataset import list_frames, read_frame
 
-    d435 = CAMERAS["d435"]
-    assert main(["synth", "--n", "6", "--out", str(tmp_path / "cart"), "--camera", "d435", "--mount", "cart", "--quiet"]) == 0
-    frames = [(*read_frame(ref), 10**9 + k * 33_333_333) for k, ref in enumerate(list_frames(tmp_path / "cart"))]
+    data = tmp_path / "synth"
+    assert main(["synth", "--n", str(n), "--out", str(data), "--camera", "d435", *synth_flags, "--quiet"]) == 0
+    frames = [(*read_frame(ref), 10**9 + k * 33_333_333) for k, ref in enumerate(list_frames(data))]
     modules, send, published, _ = _stand_in_ros(TOPICS)
     for name, module in modules.items():
         monkeypatch.setitem(sys.modules, name, module)
-    monkeypatch.setattr(sys.modules[__name__], "FX", d435.fx)
+    monkeypatch.setattr(sys.modules[__name__], "FX", CAMERAS["d435"].fx)
     monkeypatch.setattr(cli, "NOISE_SAMPLE_EVERY", 1)
     stop = threading.Event()
     driver = threading.Thread(target=_driver, args=(send, published, frames, True, stop), daemon=True)
     driver.start()
     capsys.readouterr()
     try:
-        code = main(["run", "ros2:/camera", "--out", str(tmp_path / "live"), "--max-frames", "6", "--quiet"])
+        code = main(["run", "ros2:/camera", "--out", str(tmp_path / "live"), "--max-frames", str(n), "--quiet"])
     finally:
         stop.set()
         driver.join(5)
-    out = capsys.readouterr().out
+    return code, capsys.readouterr().out
+
+
+def test_a_live_camera_known_by_its_intrinsics_alone_is_measured_on_its_first_frames(tmp_path, monkeypatch, capsys):
+    """A ROS 2 driver's camera_info gives the intrinsics but no baseline: a D435's
+    depth is taken for the generic law, 3.4x too small.  Its first frames are labelled
+    as they come while every 10th is kept (here every one); once five are, its depth
+    is measured on them, and the frames after are labelled with the law measured,
+    which the output's camera.json records."""
+    from drivable.cameras import CAMERAS
+
+    d435 = CAMERAS["d435"]
+    code, out = _run_live_synth(tmp_path, monkeypatch, capsys, ["--mount", "cart"], 6)
     assert code == 0 and "6 frames (sslg)" in out and "0 dropped" in out
     assert "depth noise measured on the ground of 5 frames" in out and "Labelling with --depth-noise quadratic:" in out
     law = json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["noise"]["quadratic_mm_per_m2"]
@@ -291,29 +302,7 @@ def test_a_live_camera_hanging_upside_down_is_found_on_its_first_frames(tmp_path
     """Nothing says which way up a driver's camera is: on its first frames (here five
     in a row) it is judged both ways up, found hanging upside down, and the frames
     after are labelled turned, their ground found, the camera's roll near 180 deg."""
-    import drivable.cli as cli
-    from drivable.cameras import CAMERAS
-    from drivable.dataset import list_frames, read_frame
-
-    d435 = CAMERAS["d435"]
-    data = tmp_path / "hanging"
-    assert main(["synth", "--n", "7", "--out", str(data), "--camera", "d435", "--mount", "robot", "--upside-down", "--quiet"]) == 0
-    frames = [(*read_frame(ref), 10**9 + k * 33_333_333) for k, ref in enumerate(list_frames(data))]
-    modules, send, published, _ = _stand_in_ros(TOPICS)
-    for name, module in modules.items():
-        monkeypatch.setitem(sys.modules, name, module)
-    monkeypatch.setattr(sys.modules[__name__], "FX", d435.fx)
-    monkeypatch.setattr(cli, "NOISE_SAMPLE_EVERY", 1)
-    stop = threading.Event()
-    driver = threading.Thread(target=_driver, args=(send, published, frames, True, stop), daemon=True)
-    driver.start()
-    capsys.readouterr()
-    try:
-        code = main(["run", "ros2:/camera", "--out", str(tmp_path / "live"), "--max-frames", "7", "--quiet"])
-    finally:
-        stop.set()
-        driver.join(5)
-    out = capsys.readouterr().out
+    _, out = _run_live_synth(tmp_path, monkeypatch, capsys, ["--mount", "robot", "--upside-down"], 7)
     assert "7 frames (sslg)" in out and "the camera is taken as mounted upside down" in out
     assert json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["upside_down"] is True
     for k in (4, 5, 6):  # (from the fifth frame on)
