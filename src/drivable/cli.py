@@ -521,7 +521,7 @@ def _warn_implausible(args: argparse.Namespace, choice, sample) -> None:
 
     from .info import HIGHEST_MOUNT_M
     from .labels import ANOMALY_HEIGHT_MM
-    from .noise import NoiseMeasurement, ground_noise, labelled_frames, noise_unknown
+    from .noise import labelled_frames, noise_of, noise_unknown
 
     if getattr(args, "method", "sslg") != "sslg":
         return
@@ -541,11 +541,8 @@ def _warn_implausible(args: argparse.Namespace, choice, sample) -> None:
         return
     if getattr(args, "mode", None) != "default" or args.depth_noise is not None or noise_unknown(choice.camera):
         return
-    noises = [n for n in (ground_noise(r, choice.camera, choice.geometry) for r in results) if n is not None]
-    if not noises:
-        return
-    measured = NoiseMeasurement(float(np.median([n[0] for n in noises])), float(np.median([n[1] for n in noises])), len(noises))
-    if measured.noisier:
+    measured = noise_of(results, choice.camera, choice.geometry)
+    if measured is not None and measured.noisier:
         print(f"warning: the depth noise measured on the ground of {measured.frames} frame{'s' if measured.frames > 1 else ''}, "
               f"{measured.measured_mm:.1f} mm at 1 m, is {measured.ratio:.1f}x the error law of camera {choice.camera.name} "
               f"({measured.law_mm:.1f} mm): if the camera is another, or its depth noisier, give --camera or --depth-noise "

@@ -24,7 +24,7 @@ import numpy as np
 from .labels import ANOMALY_HEIGHT_MM
 from .geometry import RANGE_ERROR_FACTOR, UNKNOWN_SENSOR_NOISE, CameraModel, DepthNoise, FrameError, FrameGeometry, disparity_camera
 
-__all__ = ["ground_noise", "NoiseMeasurement", "labelled_frames", "measure_noise", "measured_range_mm", "unmeasured_beyond",
+__all__ = ["ground_noise", "NoiseMeasurement", "labelled_frames", "measure_noise", "noise_of", "measured_range_mm", "unmeasured_beyond",
            "Calibration", "calibrated_camera", "noise_unknown", "folder_sample", "NOISIER_THAN_LAW", "RANGE_CUT_SHARE",
            "SAMPLE_FRAMES", "MEASURE_PASSES"]
 
@@ -123,7 +123,13 @@ def labelled_frames(frames: Iterable[tuple[np.ndarray, np.ndarray]], camera: Cam
 def measure_noise(frames: Iterable[tuple[np.ndarray, np.ndarray]], camera: CameraModel, geometry: FrameGeometry) -> NoiseMeasurement | None:
     """:func:`ground_noise` on each ``(rgb, depth_mm)`` frame labelled in default mode,
     the median of the frames where ground was found; None where none had enough."""
-    noises = [n for n in (ground_noise(r, camera, geometry) for r in labelled_frames(frames, camera, geometry)) if n is not None]
+    return noise_of(labelled_frames(frames, camera, geometry), camera, geometry)
+
+
+def noise_of(results: Iterable, camera: CameraModel, geometry: FrameGeometry) -> NoiseMeasurement | None:
+    """:func:`ground_noise` on each labelled frame of ``results``
+    (:func:`labelled_frames`), the median of those with enough ground; None where none had."""
+    noises = [n for n in (ground_noise(r, camera, geometry) for r in results) if n is not None]
     if not noises:
         return None
     return NoiseMeasurement(float(np.median([n[0] for n in noises])), float(np.median([n[1] for n in noises])), len(noises))
@@ -244,19 +250,20 @@ def calibrated_camera(camera: CameraModel, frames: Iterable[tuple[np.ndarray, np
     millimetres at 1 m rounded to 0.1 mm) is taken, measured again with the law it
     gave until it settles (:data:`MEASURE_PASSES`, :data:`SETTLED`)."""
     frames = list(frames)
-    taken_range = farthest = unmeasured = None
+    taken_range = farthest = unmeasured = results = None
     if depth_range:
         farthest = measured_range_mm(frames, camera)
         reach = min(camera.noise.max_range_mm(RANGE_ERROR_FACTOR * ANOMALY_HEIGHT_MM, camera), camera.max_depth_mm)
         if farthest is not None and farthest < reach:
-            unmeasured = unmeasured_beyond(labelled_frames(frames, camera, geometry), farthest, camera, geometry)
+            results = labelled_frames(frames, camera, geometry)
+            unmeasured = unmeasured_beyond(results, farthest, camera, geometry)
         if unmeasured is not None and unmeasured >= RANGE_CUT_SHARE:
             taken_range = float(np.ceil(farthest / 10.0) * 10.0)
-            camera = replace(camera, max_depth_mm=taken_range)
+            camera, results = replace(camera, max_depth_mm=taken_range), None  # (labelled again under the range taken)
     ranged = {"farthest_mm": farthest, "unmeasured_beyond": unmeasured}
     if not error_law:
         return camera, Calibration(None, None, taken_range, **ranged)
-    first = measure_noise(frames, camera, geometry)
+    first = measure_noise(frames, camera, geometry) if results is None else noise_of(results, camera, geometry)
     if first is None or not first.noisier:
         return camera, Calibration(first, None, taken_range, **ranged)
     law = round(first.measured_mm, 1)
