@@ -189,6 +189,34 @@ def test_frames_that_do_not_fit_the_camera_are_named(tmp_path, capsys):
     assert "small.png" in err and "640x480" in err and "1280x720" in err
 
 
+def test_a_preset_takes_frames_of_its_other_modes():
+    d435 = CAMERAS["d435"]
+    half = resolve_camera(None, camera_arg="d435", frame_size=(424, 240))  # the same view, half the pixels
+    assert (half.camera.width, half.camera.height) == (424, 240) and not half.warning
+    assert half.camera.fx == pytest.approx(d435.fx * 0.5, rel=0.01) and half.camera.noise == d435.noise
+    narrow = resolve_camera(None, camera_arg="d435", frame_size=(640, 480))  # cropped to 4:3: the height is kept
+    assert narrow.camera.fx == pytest.approx(d435.fx) and narrow.camera.principal_point == (319.5, 239.5)
+    assert "640x480" in narrow.warning and "--fx" in narrow.warning
+    given = resolve_camera(None, camera_arg="d435", overrides={"fx": 384.0}, frame_size=(640, 480))
+    assert given.camera.fx == 384.0 and given.camera.width == 640 and not given.warning
+    assert resolve_camera(None, camera_arg="d435", frame_size=(848, 480)).camera == d435
+
+
+def test_a_d435_preset_labels_its_640x480_frames(tmp_path, capsys):
+    camera = CameraModel(fx=CAMERAS["d435"].fx, width=640, height=480, baseline_mm=50.0, name="d435-640")
+    pose = CameraPose(0.4, 8.0, 1.0)
+    data = tmp_path / "data"
+    write_frame(data, "f.png", camera, pose, (Box(0.2, 2.0, 0.3, 0.3, 0.25),))
+    out = tmp_path / "out"
+    assert main(["label", str(data), "--out", str(out), "--quiet", "--camera", "d435"]) == 0
+    record = json.loads((out / "label" / "f.json").read_text())
+    assert record["camera"]["height_m"] == pytest.approx(0.4, rel=0.02)
+    assert [a["class"] for a in record["anomalies"]] == ["large"]
+    recorded = json.loads((out / "camera.json").read_text())["camera"]
+    assert (recorded["width"], recorded["height"], recorded["name"]) == (640, 480, "d435")
+    assert "taken as its view cropped" in capsys.readouterr().err
+
+
 def test_a_non_d415_camera_through_train_predict_and_export(tmp_path, capsys):
     torch = pytest.importorskip("torch")
     pytest.importorskip("onnxruntime")

@@ -13,7 +13,9 @@ A camera reaches ``drivable`` in one of these ways, each overriding the one befo
    or ``--camera PRESET``;
 4. single flags (``--fx``, ``--depth-scale``, ``--depth-noise`` ...).
 
-Every preset states where its numbers come from.  They are nominal values of
+A preset also takes frames of its camera's other modes (a D435's 640x480 or
+424x240): its view, cropped to the frames' shape and scaled to them; a camera given
+with ``--fx`` is sized to its frames.  Every preset states where its numbers come from.  They are nominal values of
 the manufacturers' specifications (or typical factory calibrations): a
 calibrated ``camera_info`` of the user's own camera is always better.
 
@@ -49,6 +51,7 @@ __all__ = [
     "camera_with",
     "CameraChoice",
     "resolve_camera",
+    "same_shape",
     "labels_camera",
     "TUM_RGBD",
     "tum_rgbd_list",
@@ -348,6 +351,43 @@ def _geometry(camera: CameraModel, recorded: FrameGeometry | None, crop: tuple[i
     return FrameGeometry(camera.height, camera.width, r0, r1, c0, c1, int(proc_size[0]), int(proc_size[1]))
 
 
+def _sized_to_frames(camera: CameraModel, frame_size: tuple[int, int], *, scaled: bool,
+                     centred: bool) -> tuple[CameraModel, str]:
+    """``camera`` taking frames of ``frame_size`` (width, height): a preset
+    recorded at another resolution, or a camera whose focal length is given.
+
+    ``scaled``: the focal lengths follow the frame as a sensor's other modes do,
+    taken as the largest centred part of the camera's view with the frames'
+    shape, scaled to them (the factor ``max(w'/w, h'/h)``).  That is exact for
+    a mode of the same shape (a RealSense at 1280x720, 848x480, 640x360 and
+    424x240 sees the same view) and the sensor's own crop for a narrower one
+    (a 16:9 colour sensor at 640x480 keeps its height).  ``centred``: the
+    principal point moves to the frame's centre.  Everything else (range,
+    baseline, depth law) is the sensor's and is kept.
+    """
+    width, height = int(frame_size[0]), int(frame_size[1])
+    changes: dict = {"width": width, "height": height}
+    if scaled:
+        factor = max(width / camera.width, height / camera.height)
+        changes["fx"] = camera.fx * factor
+        changes["fy"] = None if camera.fy is None else float(camera.fy) * factor
+    if centred:
+        changes["cx"] = changes["cy"] = None
+    note = f", at {width}x{height}"
+    if scaled:
+        note += f" (fx {changes['fx']:.1f} px)"
+    return replace(camera, **changes), note
+
+
+def same_shape(a: tuple[int, int], b: tuple[int, int], tolerance: float = 0.01) -> bool:
+    """Whether two frame sizes (width, height) have the same aspect ratio (within 1 %).
+
+    >>> same_shape((1280, 720), (848, 480)), same_shape((848, 480), (640, 480))
+    (True, False)
+    """
+    return abs((a[0] / a[1]) / (b[0] / b[1]) - 1.0) <= tolerance
+
+
 def resolve_camera(
     data_dir: str | Path | None = None,
     *,
@@ -385,6 +425,11 @@ def resolve_camera(
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     sized = found is not None or bool(camera_arg) or base is not None
     resized = frame_size is not None and frame_size != (camera.width, camera.height)
+    preset_resized = sized and resized and camera_arg in CAMERAS
+    if sized and resized and (preset_resized or "fx" in overrides):
+        camera, note = _sized_to_frames(camera, frame_size, scaled="fx" not in overrides,
+                                        centred=not {"cx", "cy"} & set(overrides))
+        source += note
     if not sized and (resized or {"fx", "fy", "cx", "cy"} & set(overrides)):
         # another camera than GMRPD's, known by its intrinsics only: nothing of the D415 but its
         # field of view (when no focal length is given) carries over
@@ -392,6 +437,14 @@ def resolve_camera(
         camera = CameraModel(fx=fx, baseline_mm=None, noise=UNKNOWN_SENSOR_NOISE, max_depth_mm=UINT16_MAX_MM, name="custom")
     camera = camera_with(camera, **overrides)
     warning = ""
+    if preset_resized and "fx" not in overrides:
+        preset = CAMERAS[camera_arg]
+        if not same_shape(frame_size, (preset.width, preset.height)):
+            across = math.degrees(2 * math.atan(frame_size[0] / (2 * camera.fx)))
+            warning = (f"preset {camera_arg} is {preset.width}x{preset.height}, these frames {frame_size[0]}x{frame_size[1]}: "
+                       f"taken as its view cropped to their shape (fx {camera.fx:.1f} px, {across:.0f} deg across); give --fx "
+                       "from the camera's own calibration where it says otherwise (a RealSense's: rs-enumerate-devices -c; "
+                       "heights depend on it)")
     if not sized and frame_size is not None and frame_size != (camera.width, camera.height):
         if "fx" not in overrides:
             across = math.degrees(2 * math.atan(frame_size[0] / (2 * camera.fx)))
