@@ -352,7 +352,7 @@ def _geometry(camera: CameraModel, recorded: FrameGeometry | None, crop: tuple[i
 
 
 def _sized_to_frames(camera: CameraModel, frame_size: tuple[int, int], *, scaled: bool,
-                     centred: bool) -> tuple[CameraModel, str]:
+                     centred: bool) -> tuple[CameraModel, str, str]:
     """``camera`` taking frames of ``frame_size`` (width, height): a preset
     recorded at another resolution, or a camera whose focal length is given.
 
@@ -363,7 +363,9 @@ def _sized_to_frames(camera: CameraModel, frame_size: tuple[int, int], *, scaled
     424x240 sees the same view) and the sensor's own crop for a narrower one
     (a 16:9 colour sensor at 640x480 keeps its height).  ``centred``: the
     principal point moves to the frame's centre.  Everything else (range,
-    baseline, depth law) is the sensor's and is kept.
+    baseline, depth law) is the sensor's and is kept.  Returns the camera, a note
+    for its source, and a warning where the focal length was scaled to frames of
+    another shape (the crop is a guess).
     """
     width, height = int(frame_size[0]), int(frame_size[1])
     changes: dict = {"width": width, "height": height}
@@ -373,10 +375,16 @@ def _sized_to_frames(camera: CameraModel, frame_size: tuple[int, int], *, scaled
         changes["fy"] = None if camera.fy is None else float(camera.fy) * factor
     if centred:
         changes["cx"] = changes["cy"] = None
-    note = f", at {width}x{height}"
+    sized = replace(camera, **changes)
+    note, warning = f", at {width}x{height}", ""
     if scaled:
-        note += f" (fx {changes['fx']:.1f} px)"
-    return replace(camera, **changes), note
+        note += f" (fx {sized.fx:.1f} px)"
+    if scaled and not same_shape((width, height), (camera.width, camera.height)):
+        across = math.degrees(2 * math.atan(width / (2 * sized.fx)))
+        warning = (f"camera {camera.name} is {camera.width}x{camera.height}, these frames {width}x{height}: taken as its view "
+                   f"cropped to their shape (fx {sized.fx:.1f} px, {across:.0f} deg across); give --fx from the camera's own "
+                   "calibration where it says otherwise (a RealSense's: rs-enumerate-devices -c; heights depend on it)")
+    return sized, note, warning
 
 
 def same_shape(a: tuple[int, int], b: tuple[int, int], tolerance: float = 0.01) -> bool:
@@ -425,10 +433,10 @@ def resolve_camera(
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     sized = found is not None or bool(camera_arg) or base is not None
     resized = frame_size is not None and frame_size != (camera.width, camera.height)
-    preset_resized = sized and resized and camera_arg in CAMERAS
-    if sized and resized and (preset_resized or "fx" in overrides):
-        camera, note = _sized_to_frames(camera, frame_size, scaled="fx" not in overrides,
-                                        centred=not {"cx", "cy"} & set(overrides))
+    warning = ""
+    if sized and resized and (camera_arg in CAMERAS or "fx" in overrides):  # (a preset's other mode, or a focal length given)
+        camera, note, warning = _sized_to_frames(camera, frame_size, scaled="fx" not in overrides,
+                                                 centred=not {"cx", "cy"} & set(overrides))
         source += note
     if not sized and (resized or {"fx", "fy", "cx", "cy"} & set(overrides)):
         # another camera than GMRPD's, known by its intrinsics only: nothing of the D415 but its
@@ -436,15 +444,6 @@ def resolve_camera(
         fx = camera.fx * frame_size[0] / camera.width if resized else camera.fx
         camera = CameraModel(fx=fx, baseline_mm=None, noise=UNKNOWN_SENSOR_NOISE, max_depth_mm=UINT16_MAX_MM, name="custom")
     camera = camera_with(camera, **overrides)
-    warning = ""
-    if preset_resized and "fx" not in overrides:
-        preset = CAMERAS[camera_arg]
-        if not same_shape(frame_size, (preset.width, preset.height)):
-            across = math.degrees(2 * math.atan(frame_size[0] / (2 * camera.fx)))
-            warning = (f"preset {camera_arg} is {preset.width}x{preset.height}, these frames {frame_size[0]}x{frame_size[1]}: "
-                       f"taken as its view cropped to their shape (fx {camera.fx:.1f} px, {across:.0f} deg across); give --fx "
-                       "from the camera's own calibration where it says otherwise (a RealSense's: rs-enumerate-devices -c; "
-                       "heights depend on it)")
     if not sized and frame_size is not None and frame_size != (camera.width, camera.height):
         if "fx" not in overrides:
             across = math.degrees(2 * math.atan(frame_size[0] / (2 * camera.fx)))
