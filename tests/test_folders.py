@@ -176,7 +176,8 @@ def test_depth_registered_on_a_coarser_grid_is_resampled_to_the_colours(tmp_path
     write_png(other / "depth_u16" / "f.png", np.full((480, 848), 1000, np.uint16))
     capsys.readouterr()
     assert main(["label", str(other), "--out", str(tmp_path / "out-other"), "--quiet"]) == 1
-    assert "RGB is 1280x720 but depth is 848x480" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "RGB is 1280x720 but depth is 848x480: the depth must be registered to the colour image" in err
 
 
 def test_info_says_how_a_folder_is_read_and_what_its_first_frame_shows(tmp_path, capsys):

@@ -542,6 +542,22 @@ def normalised_depth(depth_mm: np.ndarray, camera: CameraModel = D415) -> np.nda
     return np.where(valid, d / top, np.float32(0)).astype(np.float32)
 
 
+UNREGISTERED_HINT = ("the depth must be registered to the colour image pixel for pixel (a RealSense: depth aligned "
+                     "to colour, realsense-ros align_depth.enable or rs-align; a bag whose depth is in the depth camera's "
+                     "own frame is registered by label, run and extract from its camera_info and transforms)")
+
+
+def size_mismatch(rgb_shape: tuple[int, ...], depth_shape: tuple[int, ...]) -> str:
+    """What is wrong where colour and depth differ in size (a folder's depth of the
+    colour's shape is put on its grid before this is asked: these cannot be), with
+    :data:`UNREGISTERED_HINT`.
+
+    >>> size_mismatch((720, 1280), (480, 848))[:49]
+    'RGB is 1280x720 but depth is 848x480: the depth m'
+    """
+    return f"RGB is {rgb_shape[1]}x{rgb_shape[0]} but depth is {depth_shape[1]}x{depth_shape[0]}: {UNREGISTERED_HINT}"
+
+
 def check_rgbd(rgb: np.ndarray, depth_mm: np.ndarray, geometry: FrameGeometry | None = None) -> None:
     """Raise :class:`FrameError` unless ``rgb`` is HxWx3 uint8 and ``depth_mm`` HxW
     uint16 of the same size (and, with ``geometry``, of its full frame size)."""
@@ -552,7 +568,7 @@ def check_rgbd(rgb: np.ndarray, depth_mm: np.ndarray, geometry: FrameGeometry | 
     if depth_mm.dtype != np.uint16:
         raise FrameError(f"depth must be uint16 millimetres, got {depth_mm.dtype}")
     if rgb.shape[:2] != depth_mm.shape:
-        raise FrameError(f"RGB is {rgb.shape[1]}x{rgb.shape[0]} but depth is {depth_mm.shape[1]}x{depth_mm.shape[0]}")
+        raise FrameError(size_mismatch(rgb.shape[:2], depth_mm.shape))
     if geometry is not None and rgb.shape[:2] != geometry.full_shape:
         raise FrameError(
             f"frame is {rgb.shape[1]}x{rgb.shape[0]} but the camera's frames are {geometry.full_width}x{geometry.full_height} "

@@ -82,14 +82,14 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     """The first frame's depth and the ground the label generator finds in it (default
     mode); and whether it can be labelled.  Depth mostly outside the camera's range
     or a camera implausibly high says which flag to look at."""
-    from .geometry import RANGE_ERROR_FACTOR, FrameError
+    from .geometry import RANGE_ERROR_FACTOR, FrameError, size_mismatch
     from .sslg import generate_label, params_for_mode
     from .sslg.pipeline import HEIGHT_NOISE_SIGMAS
 
     camera: CameraModel = choice.camera
     valid = camera.valid_depth(depth_mm) if depth_mm.shape == rgb.shape[:2] else None
     if valid is None:
-        return [f"first frame {name}: RGB is {rgb.shape[1]}x{rgb.shape[0]} but depth is {depth_mm.shape[1]}x{depth_mm.shape[0]}"], False
+        return [f"first frame {name}: {size_mismatch(rgb.shape[:2], depth_mm.shape)}"], False
     share = float(valid.mean())
     median = float(np.median(depth_mm[valid])) / 1000 if valid.any() else float("nan")
     lines = [f"first frame {name}: {100 * share:.0f} % of its depth valid, median {median:.2f} m"]
