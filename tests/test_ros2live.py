@@ -299,15 +299,21 @@ def test_a_live_camera_known_by_its_intrinsics_alone_is_measured_on_its_first_fr
 
 
 def test_a_live_camera_hanging_upside_down_is_found_on_its_first_frames(tmp_path, monkeypatch, capsys):
-    """Nothing says which way up a driver's camera is: on its first frames (here five
-    in a row) it is judged both ways up, found hanging upside down, and the frames
-    after are labelled turned, their ground found, the camera's roll near 180 deg."""
+    """Nothing says which way up a driver's camera is: its first frames (here three)
+    are labelled both ways up, each given the label of the way that shows its
+    ground; the vote on them finds it hanging upside down, and the frames after are
+    labelled turned.  Every frame, the first too, has its ground found, the camera's
+    roll near 180 deg."""
+    import drivable.orientation as orientation
+
+    monkeypatch.setattr(orientation, "LIVE_JUDGED_FRAMES", 3)
     _, out = _run_live_synth(tmp_path, monkeypatch, capsys, ["--mount", "robot", "--upside-down"], 7)
-    assert "7 frames (sslg)" in out and "the camera is taken as mounted upside down" in out
+    assert "7 frames (sslg)" in out and "3 of the 3 frames looked at show the ground only turned" in out
+    assert "the camera is taken as mounted upside down" in out
     assert json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["upside_down"] is True
-    for k in (4, 5, 6):  # (from the fifth frame on)
+    for k in range(7):
         record = json.loads((tmp_path / "live" / "label" / f"frame{k:06d}.json").read_text())
-        assert record["status"] == "ok" and abs(record["camera"]["roll_deg"]) > 170
+        assert record["status"] == "ok" and abs(record["camera"]["roll_deg"]) > 170, k
 
 
 def _quaternion(rot: np.ndarray) -> "_Msg":

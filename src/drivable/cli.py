@@ -577,7 +577,12 @@ def _oriented(args: argparse.Namespace, choice, sample):
 
     if _orientation_given(args):
         return choice
-    vote = judge_orientation(sample(), choice.camera, choice.geometry)
+    return _judged(judge_orientation(sample(), choice.camera, choice.geometry), choice)
+
+
+def _judged(vote, choice):
+    """``choice`` turned the other way up where ``vote`` (an
+    :class:`~drivable.orientation.OrientationVote`) says so; said either way."""
     way = "upright" if choice.camera.upside_down else "upside down"
     seen = f"{vote.turned} of the {vote.frames} frames looked at show{'s' if vote.turned == 1 else ''} the ground only turned by 180 deg"
     if vote.other_way_up:
@@ -613,29 +618,77 @@ def _label_sample(args: argparse.Namespace, camera, refs=None):
 
 def _measured_live(args: argparse.Namespace, choice, engine, make_engine, on_camera):
     """``run``'s engine for a live camera where nothing says which way up it is, or
-    known by its intrinsics alone: it is judged (:func:`_oriented`) and its depth
-    measured (:func:`_calibrated`) on its first frames while they are labelled (no
-    frame waits for it).  Every 10th of its first ones is kept; once five are, the
-    camera is found on them, and from that frame on ``engine`` gives way to
-    ``make_engine(camera)`` with the camera found (``on_camera(camera)`` is told)."""
+    known by its intrinsics alone: it is judged and its depth measured on its first
+    frames while they are labelled (no frame waits for it).
+
+    - Which way up (:func:`_judged_live`): its first
+      :data:`~drivable.orientation.LIVE_JUDGED_FRAMES` are labelled both ways up
+      and each given the label of the way that shows its ground; the vote on them
+      (the rule of :func:`_oriented`) decides the engine of the frames after.
+    - Its depth: every 10th of its first frames is kept; once five are, its depth is
+      measured on them (:func:`_calibrated`), and from that frame on ``engine``
+      gives way to ``make_engine(camera)`` with the camera found.
+
+    ``on_camera(camera)`` is told of every camera found."""
     from .noise import SAMPLE_FRAMES
 
-    state: dict = {"engine": engine, "kept": [], "seen": 0}
+    state: dict = {"engine": engine, "choice": choice, "kept": [] if _measures(args, choice) else None, "seen": 0}
+
+    def found(new_choice, new_engine):
+        state["choice"], state["engine"] = new_choice, new_engine
+        on_camera(new_choice.camera)
+
+    state["judge"] = None if _orientation_given(args) else _judged_live(choice, engine, make_engine, found)
 
     def measuring(rgb, depth):
-        if state["kept"] is not None:
-            if state["seen"] % NOISE_SAMPLE_EVERY == 0:
-                state["kept"].append((rgb, choice.camera.depth_to_mm(depth)))
-            state["seen"] += 1
-            if len(state["kept"]) == SAMPLE_FRAMES:
-                kept, state["kept"] = state["kept"], None
-                measured = _calibrated(args, _oriented(args, choice, lambda: kept), lambda: kept)
-                if measured is not choice:
-                    state["engine"] = make_engine(measured.camera)
-                    on_camera(measured.camera)
-        return state["engine"](rgb, depth)
+        kept, state["seen"] = state["kept"], state["seen"] + 1
+        if kept is not None and (state["seen"] - 1) % NOISE_SAMPLE_EVERY == 0:
+            kept.append((rgb, choice.camera.depth_to_mm(depth)))
+        full = kept is not None and len(kept) == SAMPLE_FRAMES
+        if state["judge"] is not None:  # (judged by the time the depth is measured: at the latest on this frame)
+            out, done = state["judge"](rgb, depth, last=full)
+            state["judge"] = None if done else state["judge"]
+        else:
+            out = state["engine"](rgb, depth)
+        if full:
+            state["kept"] = None
+            measured = _calibrated(args, state["choice"], lambda: kept)
+            if measured is not state["choice"]:
+                found(measured, make_engine(measured.camera))
+        return out
 
     return measuring
+
+
+def _judged_live(choice, engine, make_engine, found):
+    """A live camera's judge of which way up it is: a function of each of its first
+    frames that labels it both ways up and returns the label of the way that shows
+    its ground (:func:`~drivable.orientation.shows_ground_only_turned` on the two
+    summaries), and whether the judging is done.  At the
+    :data:`~drivable.orientation.LIVE_JUDGED_FRAMES`-th frame (or the one called
+    ``last``: the depth is measured next, with the camera judged) the vote on them
+    (the rule of :func:`_oriented`) is taken; where it says the camera is the other
+    way up, ``found(choice, engine)`` is told, with the turned engine, which goes
+    on with the ground it tracked over those frames."""
+    from .orientation import LIVE_JUDGED_FRAMES, OrientationVote, shows_ground_only_turned
+
+    flipped = replace(choice.camera, upside_down=not choice.camera.upside_down)
+    turned_engine, votes = make_engine(flipped), {"frames": 0, "turned": 0, "as_taken": 0}
+
+    def judging(rgb, depth, last: bool = False):
+        taken, turned = engine(rgb, depth), turned_engine(rgb, depth)
+        only_turned = shows_ground_only_turned(taken[1], turned[1], choice.camera)
+        votes["frames"] += 1
+        votes["turned"] += only_turned
+        votes["as_taken"] += shows_ground_only_turned(turned[1], taken[1], flipped)
+        done = last or votes["frames"] >= LIVE_JUDGED_FRAMES
+        if done:
+            decided = _judged(OrientationVote(**votes), choice)
+            if decided is not choice:
+                found(decided, turned_engine)
+        return (turned if only_turned else taken), done
+
+    return judging
 
 
 def _cmd_label(args: argparse.Namespace) -> int:

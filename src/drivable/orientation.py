@@ -20,7 +20,8 @@ import numpy as np
 
 from .geometry import CameraModel, FrameError, FrameGeometry
 
-__all__ = ["OrientationVote", "judge_orientation", "shows_ground_only_turned", "TURNED_MIN_SHARE", "TURNED_MAJORITY"]
+__all__ = ["OrientationVote", "judge_orientation", "shows_ground_only_turned", "TURNED_MIN_SHARE", "TURNED_MAJORITY",
+           "LIVE_JUDGED_FRAMES"]
 
 TURNED_MIN_SHARE = 0.05
 """A frame turned by 180 deg shows its ground where the ground found gives at least
@@ -33,18 +34,26 @@ looked at (and two of them) show their ground only turned, and none only as take
 def _drivable_share(result, camera: CameraModel) -> float:
     """The share of the frame labelled drivable, where the ground was found and the
     camera's roll above it agrees with the way up it was taken (within 90 deg of
-    0, or of 180 deg for a camera taken as upside down); else 0."""
-    if not result.ok:
+    0, or of 180 deg for a camera taken as upside down); else 0.  ``result``: the
+    label generator's (:class:`~drivable.sslg.SSLGResult`), or its ``summary()``
+    (as a live engine gives it)."""
+    if isinstance(result, dict):
+        ok, pose = result.get("status") == "ok", result.get("camera") or {}
+        share = float(result.get("class_fractions", {}).get("drivable", 0.0)) if ok else 0.0
+    else:
+        ok, pose = result.ok, result.camera_pose
+        share = float(np.count_nonzero(result.label == 1)) / result.label.size if ok else 0.0
+    if not ok:
         return 0.0
-    roll = abs(result.camera_pose.get("roll_deg", 0.0))
+    roll = abs(pose.get("roll_deg", 0.0))
     if (roll > 90.0) != camera.upside_down:  # (the ground found says the camera is the other way up)
         return 0.0
-    return float(np.count_nonzero(result.label == 1)) / result.label.size
+    return share
 
 
 def shows_ground_only_turned(as_taken, turned, camera: CameraModel) -> bool:
-    """Whether the label generator's result on a frame ``turned`` by 180 deg (the
-    ``camera`` as taken, turned) shows the ground (at least :data:`TURNED_MIN_SHARE`
+    """Whether the label generator's result (or its summary) on a frame ``turned``
+    by 180 deg (the ``camera`` as taken, turned) shows the ground (at least :data:`TURNED_MIN_SHARE`
     of the frame drivable) where the result ``as_taken`` shows none: the ground of a
     camera mounted the other way up than taken.  A result whose ground says the
     camera is the other way up than it was taken for (its roll) shows none.  (A
@@ -53,6 +62,11 @@ def shows_ground_only_turned(as_taken, turned, camera: CameraModel) -> bool:
     flipped = replace(camera, upside_down=not camera.upside_down)
     share, turned_share = _drivable_share(as_taken, camera), _drivable_share(turned, flipped)
     return share == 0.0 and turned_share > TURNED_MIN_SHARE
+
+
+LIVE_JUDGED_FRAMES = 15
+"""A live camera is judged on its first 15 frames (half a second at 30 fps), each
+labelled both ways up and given the label of the way that shows its ground."""
 
 
 @dataclass(frozen=True)
