@@ -57,8 +57,8 @@ def test_label_takes_the_noise_measured_on_the_ground_of_a_camera_known_by_its_f
     assert main(["label", str(d435_cart), "--out", str(tmp_path / "preset"), "--camera", "d435", "--quiet"]) == 0
     assert "depth noise measured" not in capsys.readouterr().out  # (a preset has its own law)
     measured, generic, preset = (_miou(tmp_path / name, d435_cart, tmp_path) for name in ("measured", "generic", "preset"))
-    assert measured > generic + 0.3 and measured > preset - 0.06  # (63.8, 21.5, 67.0: a cart's trusted ground ends
-    # about where its view of the ground begins, and 10.5 mm trusts it too far, 12 mm too near)
+    assert measured > generic + 0.3 and measured > preset - 0.06  # (64.4, 21.5, 67.0: a cart's trusted ground ends
+    # about where its view of the ground begins, and 10.7 mm trusts it too far, 12 mm too near)
 
 
 def test_the_first_measurement_is_low_and_the_second_settles(d435_cart):
@@ -81,14 +81,15 @@ def test_the_first_measurement_is_low_and_the_second_settles(d435_cart):
 
 def test_gmrpds_d415_known_by_its_focal_length_keeps_the_generic_law(gmrpd_dir, tmp_path, capsys):
     """The generic law is the D415's own at its full size: measured on GMRPD's real
-    ground it comes out under 1.5x of it (0.6x), and is kept.
+    ground (pixels 48 apart) it comes out as that law (1.0x; 0.6x between pixels 16
+    apart, whose errors are alike), and is kept.
     GMRPD's own camera is not measured, nor is a camera in reference mode."""
     capsys.readouterr()
     assert main(["label", str(gmrpd_dir), "--out", str(tmp_path / "fx"), "--fx", "1367.665", "--quiet"]) == 0
     said = capsys.readouterr().out
     assert "depth noise measured on the ground of 5 frames" in said and "that law is kept" in said
     ratio = float(said.split(" mm at 1 m, ")[1].split("x the generic law")[0])
-    assert 0.3 < ratio < NOISIER_THAN_LAW  # (0.6: its errors are alike over more than 16 pixels)
+    assert 0.85 < ratio < 1.15
     assert main(["label", str(gmrpd_dir), "--out", str(tmp_path / "own"), "--quiet"]) == 0
     assert "depth noise measured" not in capsys.readouterr().out
     assert main(["label", str(gmrpd_dir), "--out", str(tmp_path / "reference"), "--fx", "1367.665", "--mode", "reference", "--quiet"]) == 0
@@ -181,6 +182,21 @@ def test_label_warns_where_a_cameras_own_law_is_far_smaller_than_its_frames_meas
     assert ratio > NOISIER_THAN_LAW
     assert json.loads((tmp_path / "own" / "camera.json").read_text())["camera"]["noise"]["quadratic_mm_per_m2"] == 3.0  # (kept)
     assert main(["label", str(d435_cart), "--out", str(tmp_path / "d435"), "--camera", "d435", "--quiet"]) == 0
+    assert "depth noise" not in capsys.readouterr().out
+
+
+def test_a_law_under_the_generic_one_is_not_judged_by_the_grounds_roughness(tmp_path, capsys):
+    """A Kinect's structured light has a law of 1.4 mm at 1 m; its ground measures
+    some 3 mm (the depth's millimetre steps and the ground's roughness), over 1.5x
+    the law but under the generic 3.3: label keeps the law and says nothing."""
+    data = tmp_path / "kinect"
+    assert main(["synth", "--n", "5", "--out", str(data), "--camera", "kinect", "--mount", "robot", "--quiet"]) == 0
+    choice = resolve_camera(data)
+    measured = measure_noise(folder_sample(list_frames(data), choice.camera), choice.camera, choice.geometry)
+    assert measured.ratio > NOISIER_THAN_LAW and measured.measured_mm < UNKNOWN_SENSOR_NOISE.quadratic_mm_per_m2
+    assert not measured.noisier
+    capsys.readouterr()
+    assert main(["label", str(data), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     assert "depth noise" not in capsys.readouterr().out
 
 

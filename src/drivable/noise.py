@@ -32,23 +32,29 @@ NOISE_BINS_M = ((0.5, 1.5), (1.5, 2.5), (2.5, 4.0), (4.0, 6.0))
 """Distance bins in which :func:`ground_noise` measures the ground's scatter (each
 needs ``NOISE_MIN_PIXELS`` pairs of drivable pixels)."""
 NOISE_MIN_PIXELS = 500
-PAIR_SPACING_PX = 16
+PAIR_SPACING_PX = 48
 """The scatter is measured between drivable pixels this far apart along a row (in the
-processing geometry, 2.5 % of a 640-pixel-wide frame): a depth camera's errors are
-alike over the few pixels it matches or filters together (pixels next to each other
-differ by a quarter of its error on synthetic D435 frames), and the ground's own
-undulation hardly changes over the distance, while about the fitted ground it shows
-as depth error, the more the lower the camera (a ZED 2 on a robot, 6.5 mm at 1 m:
-9.9 about the ground, 6.4 between pixels 16 apart; a D435, 11.2: 10.5-10.6; a D415,
-3.3: 3.2; a D455, 3.9: 3.9)."""
+processing geometry, 7.5 % of a 640-pixel-wide frame).  Pixels nearer each other
+share their errors: a stereo camera's over the pixels it matches and filters
+together, a real one's farther still, and the ground's own unevenness (what the
+fitted ground does not follow) is an error to the height test too.  On GMRPD's real
+D415 ground the scatter grows with the spacing (0.29, 0.48, 0.62, 0.83, 0.96, 1.09
+times the D415's law, 0.25 px, at 4, 8, 16, 32, 48, 64 px), and its labels are best
+at that law (92.1 mIoU; 88.0 with the 2.1 mm at 1 m that 16 px measured, 92.0 with
+the 3.6 of 64 px).  Synthetic cameras, whose errors are alike over fewer pixels,
+measure their own laws from 16 px on (a D435, 11.2 mm at 1 m: 10.7-11.1 at 48 px;
+a ZED 2, 6.5: 6.2-6.8, and 8.0 on a robot, whose low view sees the synthetic ground's
+undulation; a D415, 3.3: 3.3)."""
 NOISIER_THAN_LAW = 1.5
-"""The measured error must be this many times the camera's law to be taken instead
-of it (and ``info`` warns from here).  Measured on synthetic frames at their own
-laws it comes out 0.94-1.05 times them (the D435's realised noise, 10.6 mm at 1 m for
-its 11.2), on GMRPD's real ground 0.6 times the D415's; the Kinect's small law (1.4
-mm at 1 m) measures 3.1, the depth's millimetre steps and the ground's roughness,
-under the generic 3.3 and kept.  Taken with the generic law (as a camera known only
-by its intrinsics is), a D435 measures 2.9 times it, a ZED 2 1.9 times."""
+"""The measured error must be this many times the camera's law (and above the generic
+law) to be taken instead of it (and ``info`` warns from here).  Measured on
+synthetic frames at their own laws it comes out 0.96-1.15 times them, on GMRPD's
+real ground 0.97 times the D415's; a Kinect's small law (1.4 mm at 1 m) measures
+3.1, the depth's millimetre steps and the ground's roughness, under the generic 3.3
+and kept; an Azure Kinect's time-of-flight law (2 mm + 0.1 %) measures 1.5-2 times
+it where the synthetic ground undulates, under the generic law.  Taken with the
+generic law (as a camera known only by its intrinsics is), a D435 measures about
+three times it, a ZED 2 twice."""
 SAMPLE_FRAMES = 5
 """Frames, spread over a folder (a bag's first ones), on which ``label`` measures the
 depth of a camera known only by its intrinsics; the median of theirs is taken."""
@@ -99,8 +105,12 @@ class NoiseMeasurement:
 
     @property
     def noisier(self) -> bool:
-        """Whether the measurement says the law is far too small (:data:`NOISIER_THAN_LAW`)."""
-        return self.ratio > NOISIER_THAN_LAW
+        """Whether the measurement says the law is far too small: it is
+        :data:`NOISIER_THAN_LAW` times the law or more, and above the generic law
+        (:data:`~drivable.geometry.UNKNOWN_SENSOR_NOISE`, 3.3 mm at 1 m), under which
+        a ground's roughness and the depth's millimetre steps measure whatever the
+        camera (a Kinect's 1.4 mm law measures 3.1): a smaller law is not judged by them."""
+        return self.ratio > NOISIER_THAN_LAW and self.measured_mm > UNKNOWN_SENSOR_NOISE.quadratic_mm_per_m2
 
 
 def labelled_frames(frames: Iterable[tuple[np.ndarray, np.ndarray]], camera: CameraModel, geometry: FrameGeometry) -> list:
