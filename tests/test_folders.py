@@ -253,3 +253,30 @@ def test_run_takes_the_camera_of_a_folder_without_one_as_label_does(tmp_path):
     for k in range(2):
         assert np.array_equal(read_label(tmp_path / "labels" / "label" / f"synth{k:05d}.png"),
                               read_label(tmp_path / "run" / "label" / f"frame{k:06d}.png"))
+
+
+def test_a_grey_or_16_bit_colour_image_is_read_as_colour(tmp_path, capsys):
+    """An infrared camera's grey image (registered with its depth, as a stereo
+    camera's left imager is) is labelled with its grey in all three channels, and a
+    16-bit colour image with its high byte, as a bag's mono8 and 16-bit colour are;
+    the labels are those of the same frame written as 8-bit RGB."""
+    rgb, depth_mm = _scene()
+    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    images = {"rgb": rgb, "grey": grey, "grey16": grey.astype(np.uint16) * 257, "rgb16": rgb.astype(np.uint16) * 257}
+    for name, image in images.items():
+        write_png(tmp_path / name / "rgb" / "f.png", image, rgb=image.ndim == 3)
+        write_png(tmp_path / name / "depth_u16" / "f.png", depth_mm)
+        assert main(["label", str(tmp_path / name), "--out", str(tmp_path / f"out-{name}"), "--camera", "kinect", "--quiet"]) == 0
+    capsys.readouterr()
+    labels = {name: read_label(tmp_path / f"out-{name}" / "label" / "f.png") for name in images}
+    assert np.array_equal(labels["rgb16"], labels["rgb"]) and np.array_equal(labels["grey16"], labels["grey"])
+    assert (labels["grey"] == labels["rgb"]).mean() > 0.97 and (labels["grey"] == 1).mean() > 0.3
+
+
+def test_a_depth_image_of_another_format_is_named_as_not_read(tmp_path, capsys):
+    rgb, depth_mm = _scene()
+    write_png(tmp_path / "data" / "rgb" / "f.png", rgb, rgb=True)
+    (tmp_path / "data" / "depth_u16").mkdir()
+    assert cv2.imwrite(str(tmp_path / "data" / "depth_u16" / "f.tiff"), depth_mm.astype(np.float32) / 1000)
+    assert main(["label", str(tmp_path / "data"), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    assert "no matching depth image depth_u16/f.png (depth_u16/f.tiff is not read" in capsys.readouterr().err

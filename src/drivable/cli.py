@@ -1134,9 +1134,25 @@ def _os_error(exc: OSError) -> str:
     return f"{where}: {exc.strerror or exc}"
 
 
+def _quiet_opencv() -> None:
+    """No OpenCV log lines (its decoder's complaints about a broken file): drivable
+    names every file it cannot read itself.  Worker processes inherit it by the
+    environment; a level the user set is kept."""
+    if "OPENCV_LOG_LEVEL" in os.environ:
+        return
+    os.environ["OPENCV_LOG_LEVEL"] = "OFF"
+    try:
+        import cv2.utils.logging as cv_logging
+
+        cv_logging.setLogLevel(cv_logging.LOG_LEVEL_SILENT)
+    except (ImportError, AttributeError):
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns the exit status (see the module's docstring)."""
     args = build_parser().parse_args(argv)
+    _quiet_opencv()
     try:
         stop_on_sigterm()
         return HANDLERS[args.command](args)

@@ -14,6 +14,7 @@ name, they are paired by time (:func:`pair_by_time`).
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import tempfile
@@ -199,9 +200,11 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
                 normalised = " (depth_u8/ holds GMRPD's depth scaled frame by frame to 0-255, not distances: the label generator needs "\
                     "the metric depth_u16/)" if (root / "depth_u8").is_dir() else ""
                 return f"no matching depth image (no {' or '.join(f + '/' for f in DEPTH_FOLDERS)} folder beside {colour_dir.name}/){normalised}"
-            return f"no matching depth image {depth_dir.name}/{stem}.png"
+            other = sorted(q.name for q in depth_dir.glob(f"{glob.escape(stem)}.*") if q.suffix.lower() != ".png")
+            not_read = f" ({depth_dir.name}/{other[0]} is not read: depth is read from 16-bit PNGs)" if other else ""
+            return f"no matching depth image {depth_dir.name}/{stem}.png{not_read}"
 
-        return [FrameRef(f"{s}.png", colours[s], depths.get(s), labels.get(s), unpaired=why(s)) for s in stems]
+        return [FrameRef(f"{s}.png", colours[s], depths.get(s), labels.get(s), unpaired="" if s in depths else why(s)) for s in stems]
     colour_ns, depth_stems, depth_ns = times
     origin = min(colour_ns.min(), depth_ns.min())  # (seconds since the first: float64 keeps them to the nanosecond)
     colour_times, depth_times = (colour_ns - origin) / 1e9, (depth_ns - origin) / 1e9
@@ -307,13 +310,35 @@ def image_size(path: str | Path) -> tuple[int, int]:
 
 
 def read_rgb(path: str | Path) -> np.ndarray:
-    """An 8-bit colour image as HxWx3 uint8 RGB (an alpha channel is dropped)."""
+    """A colour image as HxWx3 uint8 RGB: an alpha channel is dropped, a grey image
+    (an infrared camera's, registered with its depth as a stereo camera's left
+    imager is) has its grey in all three, and 16-bit values keep their high byte
+    (as a ROS bag's ``mono8`` and 16-bit colour are read)."""
     path = Path(path)
     image = _imread(path)
+    try:
+        return as_colour(image)
+    except ValueError as exc:
+        raise DatasetError(f"{path}: {exc}") from None
+
+
+def as_colour(image: np.ndarray) -> np.ndarray:
+    """An image (HxW grey, HxWx1-4; 8 or 16 bits) as HxWx3 uint8 RGB, or
+    ``ValueError`` naming what it is.
+
+    >>> as_colour(np.full((2, 2), 65535, np.uint16)).shape, int(as_colour(np.full((2, 2), 65535, np.uint16)).max())
+    ((2, 2, 3), 255)
+    """
+    if image.dtype == np.uint16:
+        image = (image >> 8).astype(np.uint8)
     if image.dtype != np.uint8:
-        raise DatasetError(f"{path}: colour image must be 8-bit, got {image.dtype}")
+        raise ValueError(f"colour image must be 8-bit or 16-bit, got {image.dtype}")
+    if image.ndim == 3 and image.shape[2] in (1, 2):  # (grey, grey and alpha)
+        image = image[..., 0]
+    if image.ndim == 2:
+        return cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_GRAY2RGB)
     if image.ndim != 3 or image.shape[2] not in (3, 4):
-        raise DatasetError(f"{path}: expected a 3-channel colour image, got shape {image.shape}")
+        raise ValueError(f"expected a colour (or grey) image, got shape {image.shape}")
     return image if image.shape[2] == 3 else np.ascontiguousarray(image[..., :3])
 
 

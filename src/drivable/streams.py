@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 
 from .cameras import camera_from_ros
-from .dataset import DatasetError
+from .dataset import DatasetError, as_colour
 from .geometry import CameraModel
 from .png import decode_image_bytes
 from .registration import (
@@ -186,7 +186,7 @@ def decode_image(msg, msgtype: str, *, depth: bool) -> np.ndarray:
             img = cv2.cvtColor(img, cv2.COLOR_YUV2RGB_YUYV if enc in ("yuyv", "yuv422_yuy2") else cv2.COLOR_YUV2RGB_UYVY)
         elif enc == "rgba8":
             img = np.ascontiguousarray(img[..., :3])
-    return _as_depth(img, enc) if depth else _as_colour(img)
+    return _as_depth(img, enc) if depth else as_colour(img)
 
 
 def _as_depth(img: np.ndarray, enc: str) -> np.ndarray:
@@ -198,14 +198,6 @@ def _as_depth(img: np.ndarray, enc: str) -> np.ndarray:
     if img.dtype != np.uint16:
         raise ValueError(f"depth must be 16-bit millimetres or 32-bit float metres, got {enc}")
     return img
-
-
-def _as_colour(img: np.ndarray) -> np.ndarray:
-    if img.dtype != np.uint8:
-        raise ValueError("colour must be 8-bit")
-    if img.ndim == 2:
-        return cv2.cvtColor(img, cv2.COLOR_GRAY2RGB)
-    return np.ascontiguousarray(img[..., :3])
 
 
 def pair_by_stamp(events: Iterator[tuple[str, int, object]], tolerance_ns: int, stats: StreamStats) -> Iterator[tuple[object, object, int, int]]:
