@@ -15,9 +15,10 @@ A camera reaches ``drivable`` in one of these ways, each overriding the one befo
 
 A preset also takes frames of its camera's other modes (a D435's 640x480 or
 424x240): its view, cropped to the frames' shape and scaled to them; a camera given
-with ``--fx`` is sized to its frames.  Every preset states where its numbers come from.  They are nominal values of
-the manufacturers' specifications (or typical factory calibrations): a
-calibrated ``camera_info`` of the user's own camera is always better.
+with ``--fx`` is sized to its frames.  Every preset states where its numbers come
+from.  They are nominal values of the manufacturers' specifications (or typical
+factory calibrations): a calibrated ``camera_info`` of the user's own camera is
+always better.
 
 Examples
 --------
