@@ -21,7 +21,7 @@ from __future__ import annotations
 import re
 import struct
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -42,12 +42,27 @@ DEFAULT_DEPTH_UNITS_M = 0.001
 """The D400 series' default depth unit (the L500 series records 0.00025)."""
 
 
-def realsense_camera(name: str, fx: float, fy: float, cx: float, cy: float, width: int, height: int) -> CameraModel:
+def realsense_camera(name: str, fx: float, fy: float, cx: float, cy: float, width: int, height: int,
+                     depth_fx: float | None = None) -> CameraModel:
     """A RealSense colour camera of these intrinsics, with the depth noise of its
     model where drivable has a preset for it (``Intel RealSense D435`` -> ``d435``),
-    else an unknown sensor's."""
+    else an unknown sensor's.
+
+    The preset's disparity error is in its depth imager's pixels (Intel's
+    ``Z^2 * subpixel / (f b)`` with the depth stream's ``f``), and depth aligned to
+    colour keeps its depth error: with the depth stream's focal length
+    ``depth_fx``, the error is scaled to the colour pixels the law is taken in
+    (``fx / depth_fx``: a D435's 848x480 depth aligned to its 1280x720 colour, about
+    425 and 920 px, has 2.2 times the error the colour's focal length would give).
+
+    >>> a = realsense_camera("Intel RealSense D435", 920.0, 920.0, 640.0, 360.0, 1280, 720, depth_fx=425.0)
+    >>> round(float(a.noise.sigma_mm(1000.0, a)), 1), round(float(CAMERAS["d435"].noise.sigma_mm(1000.0, replace(CAMERAS["d435"], fx=425.0))), 1)
+    (11.8, 11.8)
+    """
     preset = next((cam for key, cam in CAMERAS.items() if key.startswith("d4") and key in name.lower()), None)
     extra = {"baseline_mm": preset.baseline_mm, "noise": preset.noise} if preset else {"baseline_mm": None, "noise": UNKNOWN_SENSOR_NOISE}
+    if preset and preset.noise.kind == "stereo" and depth_fx and depth_fx > 0:
+        extra["noise"] = replace(preset.noise, disparity_px=preset.noise.disparity_px * fx / depth_fx)
     return CameraModel(fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height, name=name or "realsense", **extra)
 
 
@@ -123,7 +138,7 @@ class RealSenseBag(BagStream):
         """The colour camera, with the depth noise of the recorded RealSense model where
         drivable has a preset for it (D415, D435, D455), else an unknown sensor's."""
         c = self.calibration.colour
-        return realsense_camera(self.device_name, c.fx, c.fy, c.ppx, c.ppy, c.width, c.height)
+        return realsense_camera(self.device_name, c.fx, c.fy, c.ppx, c.ppy, c.width, c.height, depth_fx=self.calibration.depth.fx)
 
     def _message(self, reader, conn, raw):
         if conn.msgtype.endswith("/Image") and reader.is2 is False:
@@ -237,9 +252,10 @@ class LiveRealSense:
         self._pipe, self._align = pipe, rs.align(rs.stream.color)
         self._scale_mm = profile.get_device().first_depth_sensor().get_depth_scale() * 1000.0
         intr = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
+        depth_fx = profile.get_stream(rs.stream.depth).as_video_stream_profile().get_intrinsics().fx
         device = profile.get_device()
         name = device.get_info(rs.camera_info.name) if device.supports(rs.camera_info.name) else "realsense"
-        self._camera = realsense_camera(name, intr.fx, intr.fy, intr.ppx, intr.ppy, intr.width, intr.height)
+        self._camera = realsense_camera(name, intr.fx, intr.fy, intr.ppx, intr.ppy, intr.width, intr.height, depth_fx=depth_fx)
         return self
 
     def camera(self) -> CameraModel:
