@@ -135,16 +135,17 @@ def test_a_rail_one_pixel_thin_stays_one_structure_on_the_grid():
 
 @pytest.mark.parametrize("z_m", [0.95, 1.02])
 def test_an_object_just_beyond_the_trusted_ground_of_a_high_camera_stands(z_m):
-    """A D435 1.2 m up measures the ground's height to a third of 5 cm only out to
-    1.24 m of depth, its depth much farther.  A 30 cm box whose foot stands just
-    beyond that (no drivable ground anywhere below it) has its upper part in range
-    by its own depth: it stands on the ground beyond the trusted range, and that
-    part is an anomaly; the ground beyond stays unknown."""
+    """A D435 1.2 m up (its depth imager's own view, 87 x 58 deg, and error) measures
+    the ground's height to a third of 5 cm only out to 1.24 m of depth, its depth
+    much farther.  A 30 cm box whose foot stands just beyond that (no drivable
+    ground anywhere below it) has its upper part in range by its own depth: it
+    stands on the ground beyond the trusted range, and that part is an anomaly; the
+    ground beyond stays unknown."""
     from drivable.cameras import CAMERAS
     from drivable.geometry import CameraPose, default_geometry
     from drivable.synth.boxes import Box, render_boxes
 
-    cam = CAMERAS["d435"]
+    cam = CAMERAS["d435-depth"]
     g = default_geometry(cam)
     s = render_boxes(CameraPose(1.2, 30.0), (Box(0.0, z_m, 0.3, 0.3, 0.3),), camera=cam)
     r = generate_label(s["rgb"], s["depth_mm"], params_for_mode("default"), cam, g)

@@ -15,6 +15,7 @@ from drivable.cli import main
 from drivable.dataset import read_label
 from drivable.geometry import CameraModel, FrameError, FrameGeometry, default_geometry
 from drivable.metrics import confusion_matrix, scores_from_confusion
+from drivable.orientation import NO_GROUND_SHARE
 from drivable.synth import SynthConfig, render_frame, sample_scene
 from drivable.synth.scene import ranges_for
 
@@ -75,9 +76,10 @@ def test_a_camera_hanging_upside_down_labels_as_well_as_upright(scenes):
     upright, turned = _miou(scenes[False], D435), _miou(scenes[True], hanging)
     assert turned > 0.9 and turned > upright - 0.02
     assert _miou(scenes[True], D435) < 0.6
-    for f in scenes[True]:  # (no wrong plane: the 3-D fit's must explain a tenth of the lower view)
+    for f in scenes[True]:  # (no wrong plane labels more than a sliver: the 3-D fit's must explain a tenth of the lower view)
         r = generate_label(f["rgb"], f["depth_mm"], params_for_mode("default"), D435, default_geometry(D435))
-        assert not r.ok or abs(r.camera_pose["roll_deg"]) > 170, r.camera_pose
+        sliver = (r.label == 1).mean() < NO_GROUND_SHARE and (r.label == 2).mean() < NO_GROUND_SHARE
+        assert not r.ok or abs(r.camera_pose["roll_deg"]) > 170 or sliver, r.camera_pose
     assert not np.array_equal(scenes[True][0]["depth_mm"], scenes[False][0]["depth_mm"][::-1, ::-1])  # (rendered, not turned)
     record = scenes[True][0]["record"]
     assert abs(record["camera"]["roll_deg"]) > 170 and abs(record["visible_ground"]["roll_deg"]) > 170

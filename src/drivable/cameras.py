@@ -26,7 +26,7 @@ Examples
 >>> cam.width, cam.height, cam.fx
 (640, 480, 525.0)
 >>> round(CAMERAS["d435"].fx, 1)
-446.8
+612.3
 """
 
 from __future__ import annotations
@@ -79,10 +79,21 @@ CAMERAS: dict[str, CameraModel] = {
     # GMRPD's own camera: the constants its authors published (f, b), 10 m range,
     # 0.25 px measured on its frames.
     "d415": D415,
-    # Intel RealSense D435: depth 848x480, field of view 87 x 58 deg, baseline 50 mm (D400 datasheet).
+    # Intel RealSense D435, its depth aligned to its colour camera (what the label generator reads, as
+    # realsense-ros' aligned_depth_to_color and the SDK's rs.align give it): the colour camera's view,
+    # 69.4 x 42.5 deg (D400 datasheet), at 848x480; the depth imager's error, 0.25 px of its own
+    # 848x480 view, baseline 50 mm, in the colour's pixels (its Z error is the depth imager's).
     "d435": CameraModel(
+        fx=_fx_from_hfov(848, 69.4), width=848, height=480, baseline_mm=50.0, min_depth_mm=110.0, max_depth_mm=10000.0,
+        noise=DepthNoise("stereo", disparity_px=REALSENSE_DISPARITY_PX * _fx_from_hfov(848, 69.4) / _fx_from_hfov(848, 87.0)),
+        name="d435",
+    ),
+    # The D435's depth imager's own view: 848x480, 87 x 58 deg (D400 datasheet), for its depth as
+    # recorded with its left infrared image (registered to it by construction; read as grey colour).
+    # (It was the `d435` preset up to the 29th stop, whose synthetic D435 tables were measured on it.)
+    "d435-depth": CameraModel(
         fx=_fx_from_hfov(848, 87.0), width=848, height=480, baseline_mm=50.0, min_depth_mm=110.0, max_depth_mm=10000.0,
-        noise=DepthNoise("stereo", disparity_px=REALSENSE_DISPARITY_PX), name="d435",
+        noise=DepthNoise("stereo", disparity_px=REALSENSE_DISPARITY_PX), name="d435-depth",
     ),
     # Intel RealSense D455: depth 1280x720, 87 x 58 deg, baseline 95 mm (D400 datasheet; min-Z 0.52 m at 1280x720).
     "d455": CameraModel(

@@ -585,6 +585,8 @@ def _judged(vote, choice):
     :class:`~drivable.orientation.OrientationVote`) says so; said either way."""
     way = "upright" if choice.camera.upside_down else "upside down"
     seen = f"{vote.turned} of the {vote.frames} frames looked at show{'s' if vote.turned == 1 else ''} the ground only turned by 180 deg"
+    if vote.shown is not None and vote.shown < vote.frames:
+        seen += f" ({vote.frames - vote.shown} show{'s' if vote.frames - vote.shown == 1 else ''} none either way)"
     if vote.other_way_up:
         print(f"orientation: {seen}: the camera is taken as mounted {way} (--upright or --upside-down says which way up it is)")
         return replace(choice, camera=replace(choice.camera, upside_down=not choice.camera.upside_down),
@@ -670,10 +672,10 @@ def _judged_live(choice, engine, make_engine, found):
     (the rule of :func:`_oriented`) is taken; where it says the camera is the other
     way up, ``found(choice, engine)`` is told, with the turned engine, which goes
     on with the ground it tracked over those frames."""
-    from .orientation import LIVE_JUDGED_FRAMES, OrientationVote, shows_ground_only_turned
+    from .orientation import LIVE_JUDGED_FRAMES, OrientationVote, shows_ground, shows_ground_only_turned
 
     flipped = replace(choice.camera, upside_down=not choice.camera.upside_down)
-    turned_engine, votes = make_engine(flipped), {"frames": 0, "turned": 0, "as_taken": 0}
+    turned_engine, votes = make_engine(flipped), {"frames": 0, "turned": 0, "as_taken": 0, "shown": 0}
 
     def judging(rgb, depth, last: bool = False):
         taken, turned = engine(rgb, depth), turned_engine(rgb, depth)
@@ -681,6 +683,7 @@ def _judged_live(choice, engine, make_engine, found):
         votes["frames"] += 1
         votes["turned"] += only_turned
         votes["as_taken"] += shows_ground_only_turned(turned[1], taken[1], flipped)
+        votes["shown"] += shows_ground(taken[1], turned[1], choice.camera)
         done = last or votes["frames"] >= LIVE_JUDGED_FRAMES
         if done:
             decided = _judged(OrientationVote(**votes), choice)

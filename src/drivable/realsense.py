@@ -26,7 +26,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .cameras import CAMERAS, UNKNOWN_SENSOR_NOISE
+from .cameras import CAMERAS, REALSENSE_DISPARITY_PX, UNKNOWN_SENSOR_NOISE
 from .dataset import DatasetError
 from .geometry import CameraModel
 from .registration import Calibration, Intrinsics, align_depth_to_colour, intrinsics_of_camera_info, quaternion_matrix
@@ -48,21 +48,22 @@ def realsense_camera(name: str, fx: float, fy: float, cx: float, cy: float, widt
     model where drivable has a preset for it (``Intel RealSense D435`` -> ``d435``),
     else an unknown sensor's.
 
-    The preset's disparity error is in its depth imager's pixels (Intel's
-    ``Z^2 * subpixel / (f b)`` with the depth stream's ``f``), and depth aligned to
-    colour keeps its depth error: with the depth stream's focal length
-    ``depth_fx``, the error is scaled to the colour pixels the law is taken in
-    (``fx / depth_fx``: a D435's 848x480 depth aligned to its 1280x720 colour, about
-    425 and 920 px, has 2.2 times the error the colour's focal length would give).
+    The D400 cameras' disparity error, :data:`~drivable.cameras.REALSENSE_DISPARITY_PX`,
+    is in their depth imager's pixels (Intel's ``Z^2 * subpixel / (f b)`` with the
+    depth stream's ``f``), and depth aligned to colour keeps its depth error: with
+    the depth stream's focal length ``depth_fx`` it is scaled to the colour pixels
+    the law is taken in (``fx / depth_fx``: a D435's 848x480 depth aligned to its
+    1280x720 colour, about 425 and 920 px, has 2.2 times the error the colour's
+    focal length would give it).
 
     >>> a = realsense_camera("Intel RealSense D435", 920.0, 920.0, 640.0, 360.0, 1280, 720, depth_fx=425.0)
-    >>> round(float(a.noise.sigma_mm(1000.0, a)), 1), round(float(CAMERAS["d435"].noise.sigma_mm(1000.0, replace(CAMERAS["d435"], fx=425.0))), 1)
+    >>> round(float(a.noise.sigma_mm(1000.0, a)), 1), round(1e6 * REALSENSE_DISPARITY_PX / (425.0 * 50.0), 1)
     (11.8, 11.8)
     """
     preset = next((cam for key, cam in CAMERAS.items() if key.startswith("d4") and key in name.lower()), None)
     extra = {"baseline_mm": preset.baseline_mm, "noise": preset.noise} if preset else {"baseline_mm": None, "noise": UNKNOWN_SENSOR_NOISE}
     if preset and preset.noise.kind == "stereo" and depth_fx and depth_fx > 0:
-        extra["noise"] = replace(preset.noise, disparity_px=preset.noise.disparity_px * fx / depth_fx)
+        extra["noise"] = replace(preset.noise, disparity_px=REALSENSE_DISPARITY_PX * fx / depth_fx)
     return CameraModel(fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height, name=name or "realsense", **extra)
 
 

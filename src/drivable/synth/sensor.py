@@ -23,6 +23,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
+from ..cameras import CAMERAS
 from ..geometry import CameraModel
 
 __all__ = ["DepthSensor", "SYNTH_SENSORS", "sensor_for", "depth_view", "sensor_depth", "sensor_rgb", "camera_response"]
@@ -206,7 +207,10 @@ SYNTH_SENSORS: dict[str, DepthSensor] = {
     "d415-gmrpd": DepthSensor(bands_unknown=False),
     # the other presets: the D400 family's processing (bands scaled to each camera's
     # width) with the preset's own error law as its noise
-    "d435": DepthSensor(noise_px=0.25, left_band=(17.0, 0.9), right_band=(8.0, 0.0), band_ragged_px=8.0, bottom_rows=0.0),
+    # (the D435's depth aligned to its narrower colour view: its imager's 0.25 px, in colour pixels)
+    "d435": DepthSensor(noise_px=CAMERAS["d435"].noise.disparity_px, left_band=(17.0, 0.9), right_band=(8.0, 0.0), band_ragged_px=8.0,
+                        bottom_rows=0.0),
+    "d435-depth": DepthSensor(noise_px=0.25, left_band=(17.0, 0.9), right_band=(8.0, 0.0), band_ragged_px=8.0, bottom_rows=0.0),
     "d455": DepthSensor(noise_px=0.25, left_band=(25.0, 0.9), right_band=(12.0, 0.0), band_ragged_px=12.0, bottom_rows=0.0),
     # passive stereo: no projector (more dropouts)
     "zed2": DepthSensor(noise_px=0.35, left_band=(25.0, 0.9), right_band=(12.0, 0.0), band_ragged_px=12.0, bottom_rows=0.0,
