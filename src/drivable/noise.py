@@ -42,7 +42,7 @@ D415 ground the scatter grows with the spacing (0.29, 0.48, 0.62, 0.83, 0.96, 1.
 times the D415's law, 0.25 px, at 4, 8, 16, 32, 48, 64 px), and its labels are best
 at that law (92.1 mIoU; 88.0 with the 2.1 mm at 1 m that 16 px measured, 92.0 with
 the 3.6 of 64 px).  Synthetic cameras, whose errors are alike over fewer pixels,
-measure their own laws from 16 px on (a D435, 11.2 mm at 1 m: 10.7-11.1 at 48 px;
+measure their own laws from 16 px on (a D435, 11.2 mm at 1 m: 10.5-11.1 at 48 px;
 a ZED 2, 6.5: 6.2-6.8, and 8.0 on a robot, whose low view sees the synthetic ground's
 undulation; a D415, 3.3: 3.3)."""
 NOISIER_THAN_LAW = 1.5

@@ -3,7 +3,7 @@
 A camera hanging under a bracket is often mounted upside down (rolled 180 deg).
 Taken as upright, its ground lies at the top of the frame with its disparity growing
 upwards, which no ground line of Eq. 5 does: its frames are mostly refused as no
-ground (28.8 % mIoU on twelve D435 scenes, 94.7 when it is said to be upside down).
+ground (17.1 % mIoU on twelve D435 scenes, 93.8 when it is said to be upside down).
 Turned by 180 deg, the same frames show the ground line.  :func:`judge_orientation`
 labels each of a few frames both ways up and counts the frames that show their
 ground only one way; ``label`` takes a camera whose frames show it only turned as
