@@ -1,6 +1,6 @@
 """Smoothing the ground over time, measured on synthetic drives (``synth --sequence``).
 
-    python benchmarks/sequence.py [--sequences 4] [--n 60] [--smoothing none 0.5 d0.4 0.5+d0.4] [--cameras d415 d435]
+    python benchmarks/sequence.py [--sequences 4] [--n 60] [--smoothing none 0.5 d0.4 0.5+d0.4] [--cameras d415 d435-depth]
 
 Each sequence is one drive through one scene at 1 m/s and 30 fps with the
 camera rocking as ``drivable.synth.sequence.Motion`` describes; every frame is
@@ -92,7 +92,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--smoothing", nargs="+", default=["none", "0.5", "d0.4", "0.5+d0.4"],
                     help="none: every frame on its own; W: ground tracker weight W; dA: depth smoothing alpha A; W+dA: both")
-    ap.add_argument("--cameras", nargs="+", default=["d415", "d435"])
+    ap.add_argument("--cameras", nargs="+", default=["d415", "d435-depth"])  # (the README's tables)
     ap.add_argument("--wobble", type=float, nargs=3, default=None, metavar=("PITCH", "ROLL", "HEIGHT_MM"),
                     help="the camera's rocking (default: Motion()'s); 0 0 0 for a camera that glides")
     args = ap.parse_args()
