@@ -103,7 +103,9 @@ CAMERAS: dict[str, CameraModel] = {
     # Azure Kinect DK, NFOV unbinned time of flight: 640x576, 0.5-3.86 m (hardware
     # specification, which bounds the random error by 17 mm and the systematic one by
     # 11 mm + 0.1 % of the distance); 2 mm + 0.1 % assumed as the typical random error;
-    # fx = fy = 504 px is a typical factory calibration of this mode.
+    # fx = fy = 504 px is a typical factory calibration of this mode.  The depth camera's view:
+    # colour registered to it (k4a's color_image_to_depth_camera, the ROS driver's rgb_to_depth);
+    # depth registered to the colour camera (depth_to_rgb) has the colour's intrinsics, its camera_info.
     "azure-kinect-nfov": CameraModel(
         fx=504.0, width=640, height=576, baseline_mm=None, min_depth_mm=500.0, max_depth_mm=3860.0,
         noise=DepthNoise("tof", offset_mm=2.0, relative=0.001), name="azure-kinect-nfov",
