@@ -126,3 +126,18 @@ def test_demo_exits_non_zero_when_a_frame_fails(tmp_path, monkeypatch, capsys):
     assert code == 1
     assert "injected failure" in capsys.readouterr().err
     assert "Frames that failed" in (tmp_path / "demo" / "report.md").read_text()
+
+
+def test_a_presets_sensor_takes_the_cameras_own_stereo_error():
+    """A camera file named as a preset but with its own disparity error (a D435
+    measured noisier) is rendered with that error; the presets with their own."""
+    from drivable.cameras import CAMERAS
+    from drivable.geometry import DepthNoise
+    from drivable.synth.sensor import SYNTH_SENSORS, sensor_for
+
+    for camera in CAMERAS.values():
+        assert sensor_for(camera) is SYNTH_SENSORS[camera.name]
+        if camera.noise.kind == "stereo":
+            assert sensor_for(camera).noise_px == pytest.approx(camera.noise.disparity_px)
+    noisier = replace(CAMERAS["d435"], noise=DepthNoise("stereo", disparity_px=0.5))
+    assert sensor_for(noisier).noise_px == 0.5 and sensor_for(noisier).left_band == SYNTH_SENSORS["d435"].left_band

@@ -17,7 +17,7 @@ Depth (all constants measured on the five real frames, see the README):
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import cv2
@@ -224,10 +224,14 @@ SYNTH_SENSORS: dict[str, DepthSensor] = {
 
 
 def sensor_for(camera: CameraModel) -> DepthSensor:
-    """The synthetic depth sensor of ``camera``: its preset's, else one built from
-    its error law (stereo: scaled like the presets; any other: ``gaussian``)."""
+    """The synthetic depth sensor of ``camera``: its preset's (with the camera's own
+    stereo error where it has another), else one built from its error law (stereo:
+    scaled like the presets; any other: ``gaussian``)."""
     if camera.name in SYNTH_SENSORS:
-        return SYNTH_SENSORS[camera.name]
+        sensor = SYNTH_SENSORS[camera.name]
+        if sensor.kind == "stereo" and camera.noise.kind == "stereo" and camera.noise.disparity_px != sensor.noise_px:
+            return replace(sensor, noise_px=camera.noise.disparity_px)  # (the camera's own law: a camera file may give another)
+        return sensor
     if camera.noise.kind == "stereo" and camera.baseline_mm is not None:
         w = camera.width
         return DepthSensor(noise_px=camera.noise.disparity_px, left_band=(0.02 * w, 0.9), right_band=(0.01 * w, 0.0),
