@@ -8,6 +8,8 @@ length shows as a wrong pitch."""
 
 from __future__ import annotations
 
+import math
+
 from collections import Counter
 from dataclasses import replace
 
@@ -67,9 +69,10 @@ def camera_lines(choice: CameraChoice) -> list[str]:
     """The camera taken, where it comes from, and the processing geometry."""
     c, g = choice.camera, choice.geometry
     cx, cy = c.principal_point
+    across, down = (math.degrees(2 * math.atan(n / (2 * f))) for n, f in ((c.width, c.fx), (c.height, c.fy_px)))
     lines = [f"camera: {c.name} ({choice.source})",
-             f"  {c.width}x{c.height}, fx {c.fx:.1f} fy {c.fy or c.fx:.1f}, principal point ({cx:.1f}, {cy:.1f}), depth unit "
-             f"{c.depth_scale_mm:g} mm, valid {c.min_depth_mm / 1000:g}-{c.max_depth_mm / 1000:g} m",
+             f"  {c.width}x{c.height}, fx {c.fx:.1f} fy {c.fy or c.fx:.1f} ({across:.0f} x {down:.0f} deg), principal point "
+             f"({cx:.1f}, {cy:.1f}), depth unit {c.depth_scale_mm:g} mm, valid {c.min_depth_mm / 1000:g}-{c.max_depth_mm / 1000:g} m",
              f"processing: {g.crop_shape[1]}x{g.crop_shape[0]} of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}"]
     if c.upside_down:
         lines.append("  mounted upside down: frames are labelled turned by 180 deg, their outputs lie on them as recorded")
