@@ -463,9 +463,7 @@ def resolve_camera(
             across = math.degrees(2 * math.atan(frame_size[0] / (2 * camera.fx)))
             warning = (f"no camera given for {frame_size[0]}x{frame_size[1]} frames: assuming the D415's field of view "
                        f"({across:.0f} deg across: fx {camera.fx:.1f} px); give --camera FILE or --fx (heights and distances depend on it)")
-        camera = camera_with(camera, width=int(frame_size[0]), height=int(frame_size[1]))
-        if "cx" not in overrides and "cy" not in overrides:
-            camera = replace(camera, cx=None, cy=None)
+        camera, _, _ = _sized_to_frames(camera, frame_size, scaled=False, centred=not {"cx", "cy"} & set(overrides))
         source += f", sized to the frames ({frame_size[0]}x{frame_size[1]})"
     elif overrides:
         source += " with " + ", ".join(f"{k}={v}" for k, v in overrides.items())
