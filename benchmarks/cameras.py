@@ -2,7 +2,7 @@
 and mounting, against the exact labels.
 
     python benchmarks/cameras.py [--n 20] [--seed 3] [--workers 2] [--cameras d415 d435 ...] [--mounts ...]
-                                 [--boundaries] [--markings] [--flat] [--upside-down] [--set FIELD=VALUE ...]
+                                 [--boundaries] [--markings] [--flat] [--upside-down | --mounted-roll DEG] [--set FIELD=VALUE ...]
                                  [--intrinsics-only generic|measured]
 
 For every camera preset and mounting range (wheelchair 0.3-0.5 m at 0-15 deg,
@@ -14,8 +14,8 @@ the pitch both against the scene's nominal pose and against the plane that best
 fits the exact ground in view (the synthetic ground undulates by up to 12 mm,
 which tilts the ground a camera sees by up to half a degree).
 The first row (GMRPD's D415 on its wheelchair) is the reference the targets
-compare with.  ``--upside-down`` mounts every camera rolled by 180 deg (and labels
-with ``CameraModel.upside_down``).
+compare with.  ``--upside-down`` mounts every camera rolled by 180 deg, ``--mounted-roll 90``
+(or 270) on its side (and labels with ``CameraModel.mounted_roll``).
 """
 
 from __future__ import annotations
@@ -55,9 +55,9 @@ MOUNTINGS = {
 
 
 def run(camera_name: str, mounting: str, n: int, seed: int, workers: int, root: Path, boundaries: bool = False,
-        flat: bool = False, markings: bool = False, params: dict | None = None, upside_down: bool = False,
+        flat: bool = False, markings: bool = False, params: dict | None = None, mounted_roll: int = 0,
         intrinsics_only: str | None = None) -> dict:
-    camera = replace(CAMERAS[camera_name], upside_down=upside_down)
+    camera = replace(CAMERAS[camera_name], mounted_roll=mounted_roll)
     mount, roll = MOUNTINGS[mounting]
     ranges = replace(ranges_for(camera, mount, roll_deg=roll), boundary_features=boundaries, ground_markings=markings)
     if flat:  # a plane: no undulation, no change of slope
@@ -67,7 +67,7 @@ def run(camera_name: str, mounting: str, n: int, seed: int, workers: int, root: 
     t0 = time.perf_counter()
     labelled_by, law = camera, None
     if intrinsics_only:  # (as `drivable label DATA --fx FX` takes it: the frame size and focal length, nothing else)
-        labelled_by = resolve_camera(None, overrides={"fx": camera.fx, "upside_down": upside_down or None},
+        labelled_by = resolve_camera(None, overrides={"fx": camera.fx, "mounted_roll": mounted_roll or None},
                                      frame_size=(camera.width, camera.height)).camera
         if intrinsics_only == "measured":
             labelled_by, _ = calibrated_camera(labelled_by, folder_sample(list_frames(data), labelled_by), default_geometry(labelled_by))
@@ -113,7 +113,10 @@ def main() -> None:
     ap.add_argument("--boundaries", action="store_true", help="scenes with hedges, bushes, skirting boards, door frames, glossy floors")
     ap.add_argument("--flat", action="store_true", help="a flat ground (no undulation, no change of slope): the pose is exact")
     ap.add_argument("--markings", action="store_true", help="scenes with lane lines, tactile paving strips, crossing bands painted on the walkway")
-    ap.add_argument("--upside-down", action="store_true", help="every camera mounted upside down (rolled 180 deg)")
+    ap.add_argument("--upside-down", dest="mounted_roll", action="store_const", const=180, default=0,
+                    help="every camera mounted upside down (rolled 180 deg)")
+    ap.add_argument("--mounted-roll", type=int, choices=[0, 90, 180, 270], default=0,
+                    help="every camera mounted rolled by this quarter turn (90: on its right side)")
     ap.add_argument("--intrinsics-only", choices=["generic", "measured"], default=None,
                     help="label as a camera known by its focal length alone (the frames' size, --fx): with the generic error law "
                          "and range, or with those `drivable label` measures on the frames (drivable.noise)")
@@ -123,7 +126,7 @@ def main() -> None:
     cv2.setNumThreads(1)
     params = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
     extra = (", with boundary features" if args.boundaries else "") + (", flat ground" if args.flat else "")
-    extra += (", with markings" if args.markings else "") + (", cameras upside down" if args.upside_down else "") + "".join(f", {k}={v}" for k, v in params.items())
+    extra += (", with markings" if args.markings else "") + (f", cameras mounted rolled {args.mounted_roll} deg" if args.mounted_roll else "") + "".join(f", {k}={v}" for k, v in params.items())
     extra += f", known by the focal length alone, {args.intrinsics_only} error law" if args.intrinsics_only else ""
     print(f"{args.n} synthetic frames per row (seed {args.seed}{extra}); default mode against the exact labels\n")
     print("| camera | mounting | mIoU | anomaly IoU | ground found | by 3-D fit | height error cm (mean / max) | pitch error deg (mean / max) "
@@ -136,7 +139,7 @@ def main() -> None:
                 if mounting == "gmrpd" and cam != "d415":
                     continue
                 r = run(cam, mounting, args.n, args.seed, args.workers, root, args.boundaries, args.flat, args.markings, params,
-                         args.upside_down, args.intrinsics_only)
+                         args.mounted_roll, args.intrinsics_only)
                 s = r["scores"]
                 found = len(r["dh"]) / r["n"]
                 fit3d = r["methods"].get("plane-fit-3d", 0) / r["n"]

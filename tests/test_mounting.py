@@ -1,5 +1,5 @@
-"""A camera mounted upside down (rolled 180 deg): its frames are labelled turned
-upright, and every output lies on the frame as recorded."""
+"""A camera mounted upside down (rolled 180 deg) or on its side (90, 270): its
+frames are labelled turned upright, and every output lies on the frame as recorded."""
 
 import importlib.util
 import json
@@ -15,7 +15,8 @@ from drivable.cli import main
 from drivable.dataset import read_label
 from drivable.geometry import CameraModel, FrameError, FrameGeometry, default_geometry
 from drivable.metrics import confusion_matrix, scores_from_confusion
-from drivable.orientation import NO_GROUND_SHARE
+from drivable.orientation import NO_GROUND_SHARE, judge_orientation
+from drivable.sslg.mounting import turned, turned_box
 from drivable.synth import SynthConfig, render_frame, sample_scene
 from drivable.synth.scene import ranges_for
 
@@ -29,7 +30,7 @@ def scenes():
     their exact labels."""
     ranges = ranges_for(D435, "wheelchair")
     out = {}
-    for camera in (D435, replace(D435, upside_down=True)):
+    for camera in (D435, replace(D435, mounted_roll=180)):
         config = SynthConfig(camera=camera, ranges=ranges)
         out[camera.upside_down] = [render_frame(sample_scene(seed, ranges, camera, default_geometry(camera)), config) for seed in range(6)]
     return out
@@ -48,7 +49,7 @@ def test_a_turned_frame_gives_the_upright_labels_turned(scenes):
     frame = scenes[False][1]
     camera = replace(D435, cx=430.0, cy=236.0)  # (off the centre: the principal point must turn with the frame)
     cx, cy = camera.principal_point
-    hanging = replace(camera, cx=D435.width - 1 - cx, cy=D435.height - 1 - cy, upside_down=True)
+    hanging = replace(camera, cx=D435.width - 1 - cx, cy=D435.height - 1 - cy, mounted_roll=180)
     g = default_geometry(camera)
     rgb, depth = frame["rgb"], frame["depth_mm"]
     upright = generate_label(rgb, depth, params_for_mode("default"), camera, g)
@@ -72,7 +73,7 @@ def test_a_camera_hanging_upside_down_labels_as_well_as_upright(scenes):
     """Rendered with the camera rolled by 180 deg (its depth sensor's invalid band
     stays on its own left), labelled with ``upside_down``: as good as the same
     scenes seen upright; taken as upright, the frames show no ground."""
-    hanging = replace(D435, upside_down=True)
+    hanging = replace(D435, mounted_roll=180)
     upright, turned = _miou(scenes[False], D435), _miou(scenes[True], hanging)
     assert turned > 0.9 and turned > upright - 0.02
     assert _miou(scenes[True], D435) < 0.6
@@ -86,19 +87,22 @@ def test_a_camera_hanging_upside_down_labels_as_well_as_upright(scenes):
 
 
 def test_upright_camera_and_turned_geometry():
-    cam = CameraModel(fx=500.0, width=640, height=480, cx=300.0, cy=250.0, upside_down=True)
+    cam = CameraModel(fx=500.0, width=640, height=480, cx=300.0, cy=250.0, mounted_roll=180)
     assert cam.upright().principal_point == (339.0, 229.0) and not cam.upright().upside_down
-    assert replace(cam.upright(), upside_down=True).upright() == replace(cam, upside_down=False)
-    centred = CameraModel(fx=500.0, width=640, height=480, upside_down=True)
+    assert replace(cam.upright(), mounted_roll=180).upright() == replace(cam, mounted_roll=0)
+    centred = CameraModel(fx=500.0, width=640, height=480, mounted_roll=180)
     assert centred.upright().principal_point == centred.principal_point
     g = FrameGeometry(100, 200, 10, 90, 20, 150, 40, 65)
     assert g.turned().turned() == g and (g.turned().row_start, g.turned().col_stop) == (10, 180)
-    with pytest.raises(ValueError, match="upside_down"):
-        CameraModel(upside_down="yes")
+    with pytest.raises(ValueError, match="mounted_roll"):
+        CameraModel(mounted_roll=45)
+    with pytest.raises(ValueError, match="upside_down"):  # (a camera file of before quarter turns)
+        CameraModel.from_dict({"upside_down": "yes"})
+    assert CameraModel.from_dict({"upside_down": True}).mounted_roll == 180
 
 
 def test_wrong_frames_are_named_before_turning():
-    hanging = replace(D435, upside_down=True)
+    hanging = replace(D435, mounted_roll=180)
     with pytest.raises(FrameError, match="848x480"):
         generate_label(np.zeros((480, 640, 3), np.uint8), np.zeros((480, 640), np.uint16), params_for_mode("default"),
                        hanging, default_geometry(hanging))
@@ -123,7 +127,7 @@ def test_synth_label_evaluate_and_info_of_an_upside_down_camera(tmp_path, capsys
     text = capsys.readouterr().out
     assert "turned by 180 deg, this frame shows the ground" in text and "--upside-down" in text
     assert "label, on five frames" in text.split("turned by 180 deg, this frame")[1]  # (and what label finds on five)
-    assert "3 of the 3 frames looked at show the ground only turned by 180 deg: the camera is taken as mounted upside down" in text
+    assert "3 of the 3 frames looked at show their ground turned by 180 deg: the camera is taken as mounted upside down" in text
     assert main(["info", str(data)]) == 0
     text = capsys.readouterr().out
     assert "mounted upside down" in text and "rolled 1" in text and "turned by 180 deg, this frame" not in text
@@ -162,7 +166,7 @@ def test_label_finds_a_camera_mounted_upside_down_where_nothing_says_which_way_u
     capsys.readouterr()
     assert main(["label", str(data), "--out", str(tmp_path / "found"), "--camera", "d435", "--quiet"]) == 0
     said = capsys.readouterr().out
-    assert "show the ground only turned by 180 deg: the camera is taken as mounted upside down" in said
+    assert "show their ground turned by 180 deg: the camera is taken as mounted upside down" in said
     assert read_camera_file(tmp_path / "found" / "camera.json")[0].upside_down
     assert main(["evaluate", str(tmp_path / "found"), str(data), "--json", str(tmp_path / "s.json")]) == 0
     assert json.loads((tmp_path / "s.json").read_text())["mean"]["iou"] > 0.85
@@ -190,7 +194,7 @@ def test_networks_see_an_upside_down_camera_upright(scenes, tmp_path):
     frame = scenes[False][2]
     rgb, depth = frame["rgb"], frame["depth_mm"]
     cx, cy = D435.principal_point
-    hanging = replace(D435, cx=D435.width - 1 - cx, cy=D435.height - 1 - cy, upside_down=True)
+    hanging = replace(D435, cx=D435.width - 1 - cx, cy=D435.height - 1 - cy, mounted_roll=180)
     g = default_geometry(D435)
     config = TrainConfig(model="fastrgbd", width=0.25, data=DataConfig(size=(96, 160)))
     a = frame_inputs(rgb, depth, size=(96, 160), depth_input="metric", camera=D435, geometry=g)
@@ -222,3 +226,95 @@ def test_networks_see_an_upside_down_camera_upright(scenes, tmp_path):
 
     expected = cv2.resize(written[::-1, ::-1], (160, 96), interpolation=cv2.INTER_NEAREST)
     assert np.mean(item[2].numpy() == expected) > 0.98 and (expected == 1).mean() > 0.2
+
+
+@pytest.mark.parametrize("roll", [90, 270])
+def test_a_frame_of_a_camera_on_its_side_gives_the_upright_labels_turned(scenes, roll):
+    """An upright frame turned a quarter the other way is what a camera on its side
+    records (a portrait sensor here): with the camera and crop turned alike (the
+    principal point off the centre, fx and fy unequal), it is labelled exactly as
+    the upright frame, every map and box turned, the roll as mounted."""
+    frame = scenes[False][1]
+    camera = replace(D435, cx=430.0, cy=236.0, fy=D435.fx * 1.01)
+    g = default_geometry(camera)
+    side = replace(replace(camera, mounted_roll=360 - roll).upright(), mounted_roll=roll)  # (its frames turned upright: camera's)
+    side_geometry = g.turned(360 - roll)
+    assert side.upright() == camera and side_geometry.turned(roll) == g and (side.width, side.height) == (480, 848)
+    rgb, depth = (turned(frame[k], -roll) for k in ("rgb", "depth_mm"))
+    upright = generate_label(frame["rgb"], frame["depth_mm"], params_for_mode("default"), camera, g)
+    result = generate_label(rgb, depth, params_for_mode("default"), side, side_geometry)
+    assert upright.ok and result.ok and upright.anomalies and result.label.shape == upright.label.shape[::-1]
+    for name in ("label", "height_mm", "drivable", "anomaly_region", "rgb_anomaly", "fused", "boundary", "markings"):
+        assert np.array_equal(getattr(result, name), turned(getattr(upright, name), -roll), equal_nan=True), name
+    boxes = sorted(tuple(r["bbox_xywh"]) for r in result.anomalies)
+    assert boxes == sorted(tuple(turned_box(r["bbox_xywh"], upright.label.shape, -roll)) for r in upright.anomalies)
+    assert result.camera_pose["height_m"] == upright.camera_pose["height_m"]
+    expected_roll = (upright.camera_pose["roll_deg"] + roll + 180.0) % 360.0 - 180.0
+    assert result.camera_pose["roll_deg"] == pytest.approx(expected_roll, abs=1e-9)
+    a = label_baseline("evd", frame["rgb"], frame["depth_mm"], camera, g)  # (the paper's baselines alike)
+    assert np.array_equal(label_baseline("evd", rgb, depth, side, side_geometry).label, turned(a.label, -roll))
+
+
+def test_a_camera_on_its_side_labels_as_well_as_upright_and_is_found(scenes):
+    """Rendered with the D435 rolled by 90 and by 270 deg (on its right and its left
+    side: the ground at the right, at the left of its frames), labelled with
+    ``mounted_roll``: as good as upright scenes.  Taken as upright, the 3-D ground fit
+    finds a ground rolled by a quarter (and labels its anomalies poorly, the rows not
+    being up); judged on its frames, the camera is found on its side."""
+    ranges = ranges_for(D435, "wheelchair")
+    upright = _miou(scenes[False], D435)
+    for roll in (90, 270):
+        camera = replace(D435, mounted_roll=roll)
+        config = SynthConfig(camera=camera, ranges=ranges)
+        frames = [render_frame(sample_scene(seed, ranges, camera, default_geometry(camera)), config) for seed in range(4)]
+        assert frames[0]["rgb"].shape == (480, 848, 3)
+        assert abs(frames[0]["record"]["visible_ground"]["roll_deg"] - (roll if roll < 180 else roll - 360)) < 10
+        side = _miou(frames, camera)
+        assert side > 0.9 and side > upright - 0.03, roll
+        assert _miou(frames, D435) < side - 0.1
+        for f in frames:
+            r = generate_label(f["rgb"], f["depth_mm"], params_for_mode("default"), D435, default_geometry(D435))
+            assert not r.ok or abs(abs(r.camera_pose["roll_deg"]) - 90) < 45, r.camera_pose
+        vote = judge_orientation([(f["rgb"], f["depth_mm"]) for f in frames], D435, default_geometry(D435))
+        assert vote.turn == roll and vote.only[roll] >= 3, vote
+
+
+def test_turned_geometry_and_cameras_of_quarter_turns():
+    g = FrameGeometry(100, 200, 10, 90, 20, 150, 40, 65)
+    for roll in (90, 180, 270):
+        back = g.turned(roll).turned((360 - roll) % 360)
+        assert back == g, roll
+    assert g.turned(90).full_shape == (200, 100) and g.turned(90).proc_shape == (65, 40)
+    cam = CameraModel(fx=500.0, fy=520.0, width=640, height=480, cx=300.0, cy=250.0)
+    for roll in (90, 180, 270):
+        up = replace(cam, mounted_roll=roll).upright()
+        assert replace(replace(up, mounted_roll=(360 - roll) % 360).upright(), mounted_roll=0) == cam, roll
+    centred = CameraModel(fx=500.0, width=640, height=480, mounted_roll=90).upright()
+    assert centred.cx is None and centred.cy is None and (centred.width, centred.height) == (480, 640)
+
+
+def test_synth_label_info_of_a_camera_on_its_side(tmp_path, capsys):
+    """``synth --mounted-roll 270``, then ``label`` without a flag: its frames show
+    their ground only turned by 270 deg, the camera is taken as on its left side, it
+    travels with the labels, and they score as an upright camera's; ``info`` taking
+    it as upright names the flag."""
+    data, out = tmp_path / "side", tmp_path / "labels"
+    assert main(["synth", "--n", "3", "--out", str(data), "--camera", "d435", "--mount", "robot", "--mounted-roll", "-90", "--quiet"]) == 0
+    assert read_camera_file(data / "camera.json")[0].mounted_roll == 270
+    capsys.readouterr()
+    assert main(["label", str(data), "--out", str(out), "--camera", "d435", "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "3 of the 3 frames looked at show their ground turned by 270 deg: the camera is taken as mounted on its left side" in said
+    assert read_camera_file(out / "camera.json")[0].mounted_roll == 270
+    record = json.loads((out / "label" / "synth00000.json").read_text())
+    assert record["status"] == "ok" and abs(record["camera"]["roll_deg"] + 90) < 10
+    assert main(["evaluate", str(out), str(data), "--json", str(tmp_path / "s.json")]) == 0
+    assert json.loads((tmp_path / "s.json").read_text())["mean"]["iou"] > 0.85
+    capsys.readouterr()
+    assert main(["info", str(data), "--camera", "d435"]) == 0
+    text = capsys.readouterr().out
+    assert "turned by 270 deg, this frame shows the ground" in text and "--mounted-roll 270" in text
+    assert main(["info", str(data)]) == 0
+    assert "mounted on its left side (rolled 270 deg)" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["label", str(data), "--out", str(tmp_path / "x"), "--mounted-roll", "45"])

@@ -308,12 +308,29 @@ def test_a_live_camera_hanging_upside_down_is_found_on_its_first_frames(tmp_path
 
     monkeypatch.setattr(orientation, "LIVE_JUDGED_FRAMES", 3)
     _, out = _run_live_synth(tmp_path, monkeypatch, capsys, ["--mount", "robot", "--upside-down"], 7)
-    assert "7 frames (sslg)" in out and "3 of the 3 frames looked at show the ground only turned" in out
+    assert "7 frames (sslg)" in out and "3 of the 3 frames looked at show their ground turned" in out
     assert "the camera is taken as mounted upside down" in out
-    assert json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["upside_down"] is True
+    assert json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["mounted_roll"] == 180
     for k in range(7):
         record = json.loads((tmp_path / "live" / "label" / f"frame{k:06d}.json").read_text())
         assert record["status"] == "ok" and abs(record["camera"]["roll_deg"]) > 170, k
+
+
+def test_a_live_camera_on_its_side_is_found_on_its_first_frames(tmp_path, monkeypatch, capsys):
+    """A driver's camera mounted on its right side: its first frames (here three)
+    are labelled as taken and turned, each given the label of the turn that shows its
+    ground; the vote finds it rolled by 90 deg, and every frame has its ground found
+    with the camera's roll near 90 deg."""
+    import drivable.orientation as orientation
+
+    monkeypatch.setattr(orientation, "LIVE_JUDGED_FRAMES", 3)
+    _, out = _run_live_synth(tmp_path, monkeypatch, capsys, ["--mount", "robot", "--mounted-roll", "90"], 5)
+    assert "5 frames (sslg)" in out and "3 of the 3 frames looked at show their ground turned by 90 deg" in out
+    assert "the camera is taken as mounted on its right side" in out
+    assert json.loads((tmp_path / "live" / "camera.json").read_text())["camera"]["mounted_roll"] == 90
+    for k in range(5):
+        record = json.loads((tmp_path / "live" / "label" / f"frame{k:06d}.json").read_text())
+        assert record["status"] == "ok" and abs(record["camera"]["roll_deg"] - 90) < 15, k
 
 
 def _quaternion(rot: np.ndarray) -> "_Msg":

@@ -252,8 +252,9 @@ def folder_camera(folder: str | Path) -> tuple[CameraModel, FrameGeometry | None
 
 def orientation_recorded(data_dir: str | Path | None, camera_arg: str | None = None) -> bool:
     """Whether the camera file a command reads (``--camera FILE``, else the data
-    folder's ``camera.json``) says which way up the camera is mounted (its
-    ``upside_down``, as every ``camera.json`` drivable writes does); a preset, a ROS
+    folder's ``camera.json``) says how the camera is mounted (its
+    ``mounted_roll``, as every ``camera.json`` drivable writes does, or the
+    ``upside_down`` of earlier ones); a preset, a ROS
     ``camera_info`` and a camera known by its intrinsics do not."""
     if camera_arg:
         path = None if camera_arg in CAMERAS else Path(camera_arg)
@@ -267,7 +268,7 @@ def orientation_recorded(data_dir: str | Path | None, camera_arg: str | None = N
     except (OSError, ValueError):
         return False
     fields = d.get("camera", d) if isinstance(d, dict) else {}
-    return isinstance(fields, dict) and "upside_down" in fields
+    return isinstance(fields, dict) and bool({"mounted_roll", "upside_down"} & set(fields))
 
 
 def tum_rgbd_list(folder: str | Path) -> Path | None:

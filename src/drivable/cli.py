@@ -76,12 +76,15 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
     g.add_argument("--depth-noise", default=None, metavar="SPEC",
                    help="the sensor's depth error: stereo:PX (needs --baseline), quadratic:MM_AT_1M, tof:MM[,SHARE], lidar:MM, none "
                         "(label, for a camera known by its intrinsics alone: measured on the ground of five of its frames)")
-    g.add_argument("--upside-down", action="store_const", const=True, default=None,
+    g.add_argument("--upside-down", dest="mounted_roll", action="store_const", const=180, default=None,
                    help="the camera is mounted upside down (rolled 180 deg): frames are labelled turned upright, "
-                        "the outputs lie on the frames as recorded (label finds it on five frames where neither this "
-                        "nor --upright nor the camera file says)")
-    g.add_argument("--upright", dest="upside_down", action="store_const", const=False,
-                   help="the camera is mounted upright: label does not judge which way up it is")
+                        "the outputs lie on the frames as recorded (label finds it on five frames where no flag "
+                        "nor the camera file says how the camera is mounted)")
+    g.add_argument("--upright", dest="mounted_roll", action="store_const", const=0,
+                   help="the camera is mounted upright: label does not judge how it is mounted")
+    g.add_argument("--mounted-roll", dest="mounted_roll", type=_mounted_roll, default=None, metavar="DEG",
+                   help="the camera's roll as mounted, clockwise seen from behind it: 0 upright, 90 on its right side "
+                        "(the ground at the right of its frames), 180 upside down, 270 (or -90) on its left side")
     g.add_argument("--crop", type=int, nargs=4, default=None, metavar=("ROW0", "ROW1", "COL0", "COL1"),
                    help="process this part of the frame (end exclusive; default: GMRPD's crop for GMRPD frames, else all)")
     g.add_argument("--proc-size", type=int, nargs=2, default=None, metavar=("H", "W"),
@@ -89,7 +92,26 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
 
 
 CAMERA_FLAGS = ("camera", "fx", "fy", "focal", "cx", "cy", "baseline", "depth_scale", "min_depth_mm", "max_depth_mm",
-                "depth_noise", "upside_down", "crop", "proc_size")
+                "depth_noise", "mounted_roll", "crop", "proc_size")
+ORIENTATION_FLAGS = "--upright, --upside-down or --mounted-roll"
+
+
+def _mounted_roll(text: str) -> int:
+    """``--mounted-roll``: a quarter turn in degrees (-90 is 270)."""
+    from .geometry import MOUNTED_ROLLS
+
+    try:
+        roll = int(text) % 360
+    except ValueError:
+        roll = None
+    if roll not in MOUNTED_ROLLS:
+        raise argparse.ArgumentTypeError(f"{text!r}: give 0, 90, 180 or 270 (-90): the camera's roll as mounted, in quarter turns")
+    return roll
+
+
+def _orientation_flag(roll: int) -> str:
+    """The flag that says a camera is mounted at ``roll``."""
+    return {0: "--upright", 180: "--upside-down"}.get(roll, f"--mounted-roll {roll}")
 
 
 def _camera_flags_given(args: argparse.Namespace) -> bool:
@@ -119,7 +141,7 @@ def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first_frame:
         "min_depth_mm": args.min_depth_mm,
         "max_depth_mm": args.max_depth_mm,
         "noise": parse_depth_noise(args.depth_noise) if args.depth_noise else None,
-        "upside_down": args.upside_down,
+        "mounted_roll": args.mounted_roll,
     }
     size = image_size(first_frame) if first_frame is not None else None
     choice = resolve_camera(data_dir, camera_arg=args.camera, overrides=overrides,
@@ -314,6 +336,9 @@ def _parser_synth_demo(sub) -> None:
     g.add_argument("--roll", type=float, nargs=2, default=None, metavar=("LO", "HI"), help="roll range in degrees")
     g.add_argument("--upside-down", action="store_true",
                    help="the camera mounted upside down (its roll range turned by 180 deg; recorded in camera.json)")
+    g.add_argument("--mounted-roll", type=_mounted_roll, default=None, metavar="DEG",
+                   help="the camera mounted rolled by a quarter turn, clockwise seen from behind it: 90 on its right "
+                        "side, 180 upside down, 270 (-90) on its left side (recorded in camera.json)")
     g.add_argument("--boundaries", action="store_true",
                    help="add hedges, bushes, skirting boards, door frames and glossy floors (what bounds a walkway)")
     g.add_argument("--markings", action="store_true",
@@ -562,17 +587,16 @@ def _once(sample):
 
 
 def _orientation_given(args: argparse.Namespace) -> bool:
-    """Whether ``--upside-down``, ``--upright`` or the camera file says which way up the camera is."""
+    """Whether ``--upside-down``, ``--upright``, ``--mounted-roll`` or the camera file says how the camera is mounted."""
     from .cameras import orientation_recorded
 
-    return args.upside_down is not None or orientation_recorded(args.data_dir, args.camera)
+    return args.mounted_roll is not None or orientation_recorded(args.data_dir, args.camera)
 
 
 def _oriented(args: argparse.Namespace, choice, sample):
-    """``choice`` with its camera turned the other way up where its frames
-    (``sample()``) show their ground only turned by 180 deg
-    (:func:`~drivable.orientation.judge_orientation`), unless ``--upside-down``,
-    ``--upright`` or its camera file says which way up it is."""
+    """``choice`` with its camera turned where its frames (``sample()``) show their
+    ground turned, by 180 deg or a quarter (:func:`~drivable.orientation.judge_orientation`),
+    unless a flag or its camera file says how it is mounted."""
     from .orientation import judge_orientation
 
     if _orientation_given(args):
@@ -581,19 +605,30 @@ def _oriented(args: argparse.Namespace, choice, sample):
 
 
 def _judged(vote, choice):
-    """``choice`` turned the other way up where ``vote`` (an
-    :class:`~drivable.orientation.OrientationVote`) says so; said either way."""
-    way = "upright" if choice.camera.upside_down else "upside down"
-    seen = f"{vote.turned} of the {vote.frames} frames looked at show{'s' if vote.turned == 1 else ''} the ground only turned by 180 deg"
-    if vote.shown is not None and vote.shown < vote.frames:
-        seen += f" ({vote.frames - vote.shown} show{'s' if vote.frames - vote.shown == 1 else ''} none either way)"
+    """``choice`` turned where ``vote`` (an :class:`~drivable.orientation.OrientationVote`)
+    says so; said either way."""
+    from .orientation import turn_words, turned_camera
+
+    def seen(turn: int) -> str:
+        n = vote.only.get(turn, 0)
+        text = f"{n} of the {vote.frames} frames looked at show{'s' if n == 1 else ''} their ground turned by {turn} deg"
+        if vote.shown < vote.frames:
+            none = vote.frames - vote.shown
+            text += f" ({none} show{'s' if none == 1 else ''} none any way)"
+        return text
+
+    taken = choice.camera.mounted_roll
     if vote.other_way_up:
-        print(f"orientation: {seen}: the camera is taken as mounted {way} (--upright or --upside-down says which way up it is)")
-        return replace(choice, camera=replace(choice.camera, upside_down=not choice.camera.upside_down),
-                       source=f"{choice.source}, mounted {way} as its frames show")
+        roll = (taken + vote.turn) % 360
+        print(f"orientation: {seen(vote.turn)}: the camera is taken as mounted {turn_words(roll)} "
+              f"({ORIENTATION_FLAGS} says how it is mounted)")
+        return replace(choice, camera=turned_camera(choice.camera, vote.turn),
+                       source=f"{choice.source}, mounted {turn_words(roll)} as its frames show")
     if vote.turned:
-        print(f"warning: {seen}, {vote.as_taken} only as taken: if the camera is mounted {way}, label with "
-              f"{'--upright' if choice.camera.upside_down else '--upside-down'}")
+        turn = max((t for t in vote.only if t), key=lambda t: vote.only[t])
+        roll = (taken + turn) % 360
+        print(f"warning: {seen(turn)}, {vote.as_taken} only as taken: if the camera is mounted {turn_words(roll)}, label with "
+              f"{_orientation_flag(roll)}")
     return choice
 
 
@@ -619,12 +654,12 @@ def _label_sample(args: argparse.Namespace, camera, refs=None):
 
 
 def _measured_live(args: argparse.Namespace, choice, engine, make_engine, on_camera):
-    """``run``'s engine for a live camera where nothing says which way up it is, or
+    """``run``'s engine for a live camera where nothing says how it is mounted, or
     known by its intrinsics alone: it is judged and its depth measured on its first
     frames while they are labelled (no frame waits for it).
 
     - Which way up (:func:`_judged_live`): its first
-      :data:`~drivable.orientation.LIVE_JUDGED_FRAMES` are labelled both ways up
+      :data:`~drivable.orientation.LIVE_JUDGED_FRAMES` are labelled as taken and turned
       and each given the label of the way that shows its ground; the vote on them
       (the rule of :func:`_oriented`) decides the engine of the frames after.
     - Its depth: every 10th of its first frames is kept; once five are, its depth is
@@ -663,33 +698,33 @@ def _measured_live(args: argparse.Namespace, choice, engine, make_engine, on_cam
 
 
 def _judged_live(choice, engine, make_engine, found):
-    """A live camera's judge of which way up it is: a function of each of its first
-    frames that labels it both ways up and returns the label of the way that shows
-    its ground (:func:`~drivable.orientation.shows_ground_only_turned` on the two
-    summaries), and whether the judging is done.  At the
+    """A live camera's judge of how it is mounted: a function of each of its first
+    frames that labels it as taken and turned (:func:`~drivable.orientation.judge_frame`
+    on the engines' summaries) and returns the label of the way that shows its
+    ground, and whether the judging is done.  At the
     :data:`~drivable.orientation.LIVE_JUDGED_FRAMES`-th frame (or the one called
     ``last``: the depth is measured next, with the camera judged) the vote on them
-    (the rule of :func:`_oriented`) is taken; where it says the camera is the other
-    way up, ``found(choice, engine)`` is told, with the turned engine, which goes
-    on with the ground it tracked over those frames."""
-    from .orientation import LIVE_JUDGED_FRAMES, OrientationVote, shows_ground, shows_ground_only_turned
+    (the rule of :func:`_oriented`) is taken; where it says the camera is turned,
+    ``found(choice, engine)`` is told, with the turned engine, which goes on with
+    the ground it tracked over those frames."""
+    from .orientation import LIVE_JUDGED_FRAMES, OrientationVote, judge_frame, turned_camera
 
-    flipped = replace(choice.camera, upside_down=not choice.camera.upside_down)
-    turned_engine, votes = make_engine(flipped), {"frames": 0, "turned": 0, "as_taken": 0, "shown": 0}
+    engines, votes = {0: engine}, [OrientationVote()]
+
+    def engine_at(turn: int):
+        if turn not in engines:
+            engines[turn] = make_engine(turned_camera(choice.camera, turn))
+        return engines[turn]
 
     def judging(rgb, depth, last: bool = False):
-        taken, turned = engine(rgb, depth), turned_engine(rgb, depth)
-        only_turned = shows_ground_only_turned(taken[1], turned[1], choice.camera)
-        votes["frames"] += 1
-        votes["turned"] += only_turned
-        votes["as_taken"] += shows_ground_only_turned(turned[1], taken[1], flipped)
-        votes["shown"] += shows_ground(taken[1], turned[1], choice.camera)
-        done = last or votes["frames"] >= LIVE_JUDGED_FRAMES
+        judgement = judge_frame(lambda t: engine_at(t)(rgb, depth), choice.camera, summary=lambda out: out[1])
+        votes[0] = vote = votes[0].counted(judgement)
+        done = last or vote.frames >= LIVE_JUDGED_FRAMES
         if done:
-            decided = _judged(OrientationVote(**votes), choice)
+            decided = _judged(vote, choice)
             if decided is not choice:
-                found(decided, turned_engine)
-        return (turned if only_turned else taken), done
+                found(decided, engine_at(vote.turn))
+        return judgement.results[judgement.best], done
 
     return judging
 
@@ -817,7 +852,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from .synth.scene import ranges_for
 
     _at_least_one(n=args.n, workers=args.workers)
-    choice = resolve_camera(None, camera_arg=args.camera, overrides={"upside_down": True if args.upside_down else None})
+    choice = resolve_camera(None, camera_arg=args.camera, overrides={"mounted_roll": 180 if args.upside_down else args.mounted_roll})
     ranges = ranges_for(choice.camera, args.mount, height_m=_pair(args.height), pitch_deg=_pair(args.pitch), roll_deg=_pair(args.roll))
     if args.boundaries or args.markings:
         ranges = replace(ranges, boundary_features=args.boundaries, ground_markings=args.markings)
@@ -1030,7 +1065,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     else:
         lines.append("no frame with colour and depth to look at")
     print("\n".join(lines))
-    if ok:  # (what label finds on its five frames: which way up the camera is, its depth)
+    if ok:  # (what label finds on its five frames: how the camera is mounted, its depth)
         print("label, on five frames spread over the source (as `label` in default mode looks at them first):")
         as_label = argparse.Namespace(**{**vars(args), "mode": "default"})
         sample = _once(_label_sample(as_label, choice.camera, None if is_bag(args.data_dir) else refs))
@@ -1066,7 +1101,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     frames, choice, bag_stats, publish = _run_source(args)
     sslg, live = args.engine == "sslg" and choice is not None, _is_live(args.data_dir)
-    if sslg and not live:  # (which way up the camera is, and the depth of one known by its intrinsics alone, as label finds them)
+    if sslg and not live:  # (how the camera is mounted, and the depth of one known by its intrinsics alone, as label finds them)
         sample = _once(_label_sample(args, choice.camera, None if is_bag(args.data_dir) else list_frames(args.data_dir)))
         choice = _calibrated(args, _oriented(args, choice, sample), sample)
         _warn_implausible(args, choice, sample)

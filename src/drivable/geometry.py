@@ -23,6 +23,7 @@ import numpy as np
 
 __all__ = [
     "CameraModel",
+    "MOUNTED_ROLLS",
     "DepthNoise",
     "UNKNOWN_SENSOR_NOISE",
     "RANGE_ERROR_FACTOR",
@@ -173,6 +174,13 @@ def _millimetres_of_u16(scale_mm: float) -> np.ndarray:
     return table
 
 
+MOUNTED_ROLLS = (0, 90, 180, 270)
+"""The ways a camera may be mounted about its optical axis (``CameraModel.mounted_roll``),
+in degrees clockwise as seen from behind it: 0 upright; 90 on its side, its right
+side down (the ground fills the right of its frames); 180 upside down (hanging
+under a shelf or an arm: the ground at the top); 270 on its other side, its left side down."""
+
+
 @dataclass(frozen=True)
 class CameraModel:
     """A pinhole RGB-D camera whose depth is registered to its colour image, in
@@ -184,10 +192,11 @@ class CameraModel:
     model (the label generator works from depth alone).  Raw depth images hold
     ``depth_scale_mm`` millimetres per unit (1 for mm, 1000/256 for metres*256,
     0.2 for TUM's 5000 per metre); depth outside ``min_depth_mm``..``max_depth_mm``
-    is invalid.  ``upside_down``: the camera is mounted rolled by 180 deg (hanging
-    under a shelf or an arm), so that the ground fills the top of its images; the
-    label generator turns such frames upright first (:meth:`upright`) and its
-    results back.  The defaults are the D415 of GMRPD.
+    is invalid.  ``mounted_roll``: the camera is mounted rolled by a quarter turn
+    (:data:`MOUNTED_ROLLS`: 90 or 270 on its side, 180 upside down, hanging under a
+    shelf or an arm, so that the ground fills the top of its images); the label
+    generator turns such frames upright first (:meth:`upright`) and its results
+    back.  The defaults are the D415 of GMRPD.
     """
 
     fx: float = 1367.6650
@@ -202,11 +211,11 @@ class CameraModel:
     max_depth_mm: float = 10000.0
     noise: DepthNoise = DepthNoise()
     name: str = "d415-gmrpd"
-    upside_down: bool = False
+    mounted_roll: int = 0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.upside_down, bool):
-            raise ValueError(f"upside_down must be true or false, got {self.upside_down!r}")
+        if isinstance(self.mounted_roll, bool) or self.mounted_roll not in MOUNTED_ROLLS:
+            raise ValueError(f"mounted_roll must be one of {', '.join(map(str, MOUNTED_ROLLS))} (degrees), got {self.mounted_roll!r}")
         if not self.fx > 0 or (self.fy is not None and not self.fy > 0):
             raise ValueError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
         if self.width < 2 or self.height < 2:
@@ -219,6 +228,11 @@ class CameraModel:
             raise ValueError(f"need 0 <= min depth < max depth, got {self.min_depth_mm}, {self.max_depth_mm}")
         if self.noise.kind == "stereo" and self.noise.disparity_px > 0 and self.baseline_mm is None:
             raise ValueError("a stereo depth noise model needs the stereo baseline (--baseline), or choose --depth-noise tof/lidar/none")
+
+    @property
+    def upside_down(self) -> bool:
+        """Whether the camera is mounted upside down (``mounted_roll`` 180)."""
+        return self.mounted_roll == 180
 
     @property
     def focal_px(self) -> float:
@@ -258,19 +272,39 @@ class CameraModel:
                        cx=(cx + 0.5) / factor - 0.5, cy=(cy + 0.5) / factor - 0.5)
 
     def upright(self) -> "CameraModel":
-        """The camera as its frames are once turned by 180 deg (``upside_down``
-        cleared): pixel ``(u, v)`` moves to ``(W-1-u, H-1-v)``, and the principal
-        point with it.
+        """The camera as its frames are once turned upright (``mounted_roll``
+        cleared; :func:`~drivable.sslg.mounting.turned_upright`): upside down,
+        pixel ``(u, v)`` moves to ``(W-1-u, H-1-v)``; on its right side (90) the
+        frame is turned clockwise, ``(u, v)`` to ``(H-1-v, u)``; on its left side
+        (270) anticlockwise, ``(u, v)`` to ``(v, W-1-u)``.  The principal point
+        moves with its pixel; on a side the focal lengths and the sizes swap.
 
         Examples
         --------
-        >>> cam = CameraModel(fx=500.0, width=640, height=480, cx=300.0, cy=250.0, upside_down=True)
+        >>> cam = CameraModel(fx=500.0, width=640, height=480, cx=300.0, cy=250.0, mounted_roll=180)
         >>> up = cam.upright(); up.principal_point, up.upside_down
         ((339.0, 229.0), False)
+        >>> side = replace(cam, mounted_roll=90, fy=510.0).upright()
+        >>> side.width, side.height, side.fx, side.fy, side.principal_point
+        (480, 640, 510.0, 500.0, (229.0, 300.0))
         """
+        roll = self.mounted_roll
+        if roll == 0:
+            return self
+        if roll == 180:
+            cx, cy = self.principal_point
+            return replace(self, cx=None if self.cx is None else self.width - 1 - cx,
+                           cy=None if self.cy is None else self.height - 1 - cy, mounted_roll=0)
+        # (a centred principal point stays centred, None; a side's new coordinate is the other's, flipped or not)
         cx, cy = self.principal_point
-        return replace(self, cx=None if self.cx is None else self.width - 1 - cx,
-                       cy=None if self.cy is None else self.height - 1 - cy, upside_down=False)
+        if roll == 90:
+            new_cx = None if self.cy is None else self.height - 1 - cy
+            new_cy = None if self.cx is None else cx
+        else:
+            new_cx = None if self.cy is None else cy
+            new_cy = None if self.cx is None else self.width - 1 - cx
+        return replace(self, fx=self.fy_px, fy=None if self.fy is None else self.fx, width=self.height, height=self.width,
+                       cx=new_cx, cy=new_cy, mounted_roll=0)
 
     def valid_depth(self, depth_mm: np.ndarray) -> np.ndarray:
         """Depth 0 (no measurement) and depth outside the camera's range are invalid."""
@@ -308,6 +342,11 @@ class CameraModel:
         d = dict(d)
         if "focal_px" in d:
             d.setdefault("fx", d.pop("focal_px"))
+        if "upside_down" in d:  # (camera files before quarter turns: upside down or not)
+            upside_down = d.pop("upside_down")
+            if not isinstance(upside_down, bool):
+                raise ValueError(f"upside_down must be true or false, got {upside_down!r}")
+            d.setdefault("mounted_roll", 180 if upside_down else 0)
         unknown = set(d) - set(cls.__dataclass_fields__)
         if unknown:
             raise ValueError(f"unknown camera fields: {', '.join(sorted(unknown))}")
@@ -384,15 +423,32 @@ class FrameGeometry:
         crop = self.crop(image)
         return cv2.resize(crop, (self.proc_width, self.proc_height), interpolation=cv2.INTER_AREA)
 
-    def turned(self) -> "FrameGeometry":
-        """The same crop of the frame turned by 180 deg (see :meth:`CameraModel.upright`).
+    def turned(self, mounted_roll: int = 180) -> "FrameGeometry":
+        """The same crop of the frame of a camera mounted at ``mounted_roll``, turned
+        upright (see :meth:`CameraModel.upright`): by 180 deg, or on a side by a
+        quarter turn, the sizes swapped.
 
         >>> g = FrameGeometry().turned()  # (GMRPD's crop: rows 0..689, columns 180..1099 of 720x1280)
         >>> g.row_start, g.row_stop, g.col_start, g.col_stop
         (30, 720, 180, 1100)
+        >>> g = FrameGeometry().turned(90)  # (clockwise: the rows become columns counted from the right)
+        >>> g.full_shape, (g.row_start, g.row_stop, g.col_start, g.col_stop), g.proc_shape
+        ((1280, 720), (180, 1100, 30, 720), (640, 480))
         """
-        return replace(self, row_start=self.full_height - self.row_stop, row_stop=self.full_height - self.row_start,
-                       col_start=self.full_width - self.col_stop, col_stop=self.full_width - self.col_start)
+        h, w = self.full_shape
+        if mounted_roll == 0:
+            return self
+        if mounted_roll == 180:
+            return replace(self, row_start=h - self.row_stop, row_stop=h - self.row_start,
+                           col_start=w - self.col_stop, col_stop=w - self.col_start)
+        if mounted_roll == 90:
+            rows, cols = (self.col_start, self.col_stop), (h - self.row_stop, h - self.row_start)
+        elif mounted_roll == 270:
+            rows, cols = (w - self.col_stop, w - self.col_start), (self.row_start, self.row_stop)
+        else:
+            raise ValueError(f"mounted_roll must be one of {', '.join(map(str, MOUNTED_ROLLS))}, got {mounted_roll!r}")
+        return FrameGeometry(full_height=w, full_width=h, row_start=rows[0], row_stop=rows[1], col_start=cols[0],
+                             col_stop=cols[1], proc_height=self.proc_width, proc_width=self.proc_height)
 
     def label_to_full(self, label: np.ndarray) -> np.ndarray:
         """Map a processing-size label back to the full frame; unknown (0) outside the crop."""

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 from collections import Counter
-from dataclasses import replace
 
 import numpy as np
 
@@ -74,8 +73,10 @@ def camera_lines(choice: CameraChoice) -> list[str]:
              f"  {c.width}x{c.height}, fx {c.fx:.1f} fy {c.fy or c.fx:.1f} ({across:.0f} x {down:.0f} deg), principal point "
              f"({cx:.1f}, {cy:.1f}), depth unit {c.depth_scale_mm:g} mm, valid {c.min_depth_mm / 1000:g}-{c.max_depth_mm / 1000:g} m",
              f"processing: {g.crop_shape[1]}x{g.crop_shape[0]} of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}"]
-    if c.upside_down:
-        lines.append("  mounted upside down: frames are labelled turned by 180 deg, their outputs lie on them as recorded")
+    if c.mounted_roll:
+        from .orientation import turn_words
+
+        lines.append(f"  mounted {turn_words(c.mounted_roll)}: frames are labelled turned upright, their outputs lie on them as recorded")
     if choice.warning:
         lines.append(f"warning: {choice.warning}")
     return lines
@@ -183,11 +184,29 @@ def invalid_bands(valid: np.ndarray, ground_side: str = "bottom") -> tuple[int, 
     return (0, r1, c0, c1) if ground_side == "bottom" else (r0, valid.shape[0], c0, c1)
 
 
+def _invalid_bands_as_mounted(valid: np.ndarray, mounted_roll: int) -> tuple[int, int, int, int]:
+    """:func:`invalid_bands` of a camera mounted at ``mounted_roll``, its ground's side
+    where it lies on its frames (found on the frame turned upright, the crop turned back).
+
+    >>> v = np.ones((40, 20), bool); v[:3] = False; v[:, 18:] = False  # (on its right side: the ground at the right)
+    >>> _invalid_bands_as_mounted(v, 90)
+    (3, 40, 0, 18)
+    """
+    if not mounted_roll:
+        return invalid_bands(valid, "bottom")
+    from .sslg.mounting import turned, turned_box
+
+    upright = turned(valid, mounted_roll)
+    r0, r1, c0, c1 = invalid_bands(upright, "bottom")
+    x, y, w, h = turned_box([c0, r0, c1 - c0, r1 - r0], upright.shape, -mounted_roll)
+    return y, y + h, x, x + w
+
+
 def band_note(valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -> list[str]:
     """A note where the first frame's depth has invalid bands inside the processed
     crop: they are labelled unknown (a hand labeller names their ground by its look),
     and the ``--crop`` that leaves them out."""
-    r0, r1, c0, c1 = invalid_bands(valid, "top" if camera.upside_down else "bottom")
+    r0, r1, c0, c1 = _invalid_bands_as_mounted(valid, camera.mounted_roll)
     g0, g1, h0, h1 = geometry.row_start, geometry.row_stop, geometry.col_start, geometry.col_stop
     crop = max(r0, g0), min(r1, g1), max(c0, h0), min(c1, h1)
     if crop == (g0, g1, h0, h1) or not (crop[0] < crop[1] and crop[2] < crop[3]):
@@ -201,21 +220,23 @@ def band_note(valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -
 
 
 def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> list[str]:
-    """A warning where the first frame turned by 180 deg shows the ground and the frame
-    as taken none (:func:`~drivable.orientation.shows_ground_only_turned`): the camera may be
-    mounted the other way up than taken, as ``label`` judges on five frames."""
-    from .orientation import shows_ground_only_turned
+    """A warning where the first frame turned (by 180 deg, or where that shows no
+    ground either, by a quarter) shows the ground and the frame as taken none
+    (:func:`~drivable.orientation.judge_frame`): the camera may be mounted another
+    way than taken, as ``label`` judges on five frames."""
+    from .orientation import judge_frame, turn_words, turned_camera
     from .sslg import generate_label, params_for_mode
 
-    flipped = replace(choice.camera, upside_down=not choice.camera.upside_down)
-    other = generate_label(rgb, depth_mm, params_for_mode("default"), flipped, choice.geometry)
-    if not shows_ground_only_turned(result, other, choice.camera):
+    params = params_for_mode("default")
+    judgement = judge_frame(lambda t: result if t == 0 else generate_label(rgb, depth_mm, params, turned_camera(choice.camera, t),
+                                                                          choice.geometry), choice.camera)
+    turn = judgement.only
+    if not turn:
         return []
-    share, other_share = (float((r.label == 1).mean()) if r.ok else 0.0 for r in (result, other))
+    other, roll = judgement.results[turn], (choice.camera.mounted_roll + turn) % 360
     pose = other.camera_pose
-    flag = "--upright" if choice.camera.upside_down else "--upside-down"
-    way = "upright" if choice.camera.upside_down else "upside down"
-    return [f"  warning: turned by 180 deg, this frame shows the ground: the camera {pose['height_m']:.2f} m above it, "
-            f"pitched {pose['pitch_deg']:.1f} deg, {100 * other_share:.0f} % drivable (as taken: {100 * share:.0f} %). "
-            f"If the camera is mounted {way}, label with {flag}; label finds it where most of five frames show this "
-            f"and nothing (no flag, no upside_down in its camera file) says which way up the camera is"]
+    flag = {0: "--upright", 180: "--upside-down"}.get(roll, f"--mounted-roll {roll}")
+    return [f"  warning: turned by {turn} deg, this frame shows the ground: the camera {pose['height_m']:.2f} m above it, "
+            f"pitched {pose['pitch_deg']:.1f} deg, {100 * judgement.shares[turn]:.0f} % drivable (as taken: "
+            f"{100 * judgement.shares[0]:.0f} %). If the camera is mounted {turn_words(roll)}, label with {flag}; label finds it "
+            f"where most of five frames show this and nothing (no flag, no mounted_roll in its camera file) says how the camera is mounted"]

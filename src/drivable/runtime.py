@@ -106,7 +106,7 @@ class OnnxEngine:
         h, w = self.size
         g = self.geometry
         depth_mm = self.camera.depth_to_mm(depth_mm)
-        if self.camera.upside_down:  # (seen upright, as drivable's networks see every camera; the label turned back)
+        if self.camera.mounted_roll:  # (seen upright, as drivable's networks see every camera; the label turned back)
             from .sslg.mounting import upright_frame
 
             rgb, depth_mm, _, g = upright_frame(rgb, depth_mm, self.camera, g)
@@ -117,10 +117,10 @@ class OnnxEngine:
         logits = self.session.run(None, {n: feeds[n] for n in self.inputs})[0][0]
         up = cv2.resize(logits.transpose(1, 2, 0), (g.proc_width, g.proc_height), interpolation=cv2.INTER_LINEAR)
         label = up.argmax(axis=2).astype(np.uint8)
-        if self.camera.upside_down:
-            from .sslg.mounting import turned_half
+        if self.camera.mounted_roll:
+            from .sslg.mounting import turned
 
-            label = turned_half(label)
+            label = turned(label, -self.camera.mounted_roll)
         return label, {"model": self.name}
 
 

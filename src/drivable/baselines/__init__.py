@@ -25,10 +25,10 @@ BASELINE_PARAMS = {"evd": EVDParams(), "nlpr": NLPRParams()}
 
 def label_baseline(name: str, rgb: np.ndarray, depth_mm: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -> BaselineResult:
     """The baseline ``name`` on one frame, as ``drivable baseline`` runs it: a camera
-    mounted upside down has its frame turned upright first and the result turned
+    mounted rolled (upside down, on its side) has its frame turned upright first and the result turned
     back (:mod:`~drivable.sslg.mounting`), as the label generator does."""
     label = BASELINES[name]
-    if not camera.upside_down:
+    if not camera.mounted_roll:
         return label(rgb, depth_mm, camera, geometry)
     rgb, depth_mm, upright, upright_geometry = upright_frame(rgb, depth_mm, camera, geometry)
-    return turned_back(label(rgb, depth_mm, upright, upright_geometry))
+    return turned_back(label(rgb, depth_mm, upright, upright_geometry), camera.mounted_roll)

@@ -7,8 +7,8 @@ with ``torch.load(weights_only=True)``: tensors and plain containers only,
 nothing that could run code.
 
 The same :func:`frame_inputs` serves training data and prediction, so a
-network sees at run time exactly what it learnt from.  A camera mounted upside
-down has its frames turned upright first (:mod:`~drivable.sslg.mounting`): every
+network sees at run time exactly what it learnt from.  A camera mounted rolled
+(upside down, on its side) has its frames turned upright first (:mod:`~drivable.sslg.mounting`): every
 network sees the ground at the bottom, whatever camera trained it.
 """
 
@@ -92,9 +92,9 @@ def frame_inputs(
     """A full-size frame in the label generator's crop, resized to the network's
     ``size`` (height, width): uint8 RGB (area average) and the float32 depth
     channel (nearest neighbour, no mixing across depth edges); a camera mounted
-    ``upside_down``'s frame turned upright first."""
+    rolled (``mounted_roll``: upside down, on its side) has its frame turned upright first."""
     h, w = size
-    if camera.upside_down:
+    if camera.mounted_roll:
         rgb, depth_mm, camera, geometry = upright_frame(rgb, depth_mm, camera, geometry)
     rgb_s = cv2.resize(geometry.crop(rgb), (w, h), interpolation=cv2.INTER_AREA)
     depth = depth_channel(geometry.crop(depth_mm), depth_input, camera, geometry)

@@ -20,7 +20,7 @@ from torch.utils.data import Dataset
 from ..dataset import DatasetError, FrameRef, frame_stem, list_frames, read_frame, read_label, require_depth
 from ..geometry import D415, GMRPD_GEOMETRY, CameraModel, FrameGeometry
 from ..labels import N_CLASSES
-from ..sslg.mounting import turned_half
+from ..sslg.mounting import turned
 from .checkpoint import frame_inputs, input_tensors, normalise_rgb
 from .config import DataConfig
 
@@ -83,8 +83,8 @@ class RGBDSegmentationDataset(Dataset):
                     colour, self.camera.depth_to_mm(raw), size=(h, w), depth_input=self.config.depth_input, camera=self.camera, geometry=g
                 )
                 label = g.nearest_to_proc(read_label(self.label_dir / ref.name))
-                if self.camera.upside_down:  # (as frame_inputs turns its frame upright)
-                    label = turned_half(label)
+                if self.camera.mounted_roll:  # (as frame_inputs turns its frame upright)
+                    label = turned(label, self.camera.mounted_roll)
             except ValueError as exc:
                 raise DatasetError(f"{ref.rgb}: {exc} (the camera of the training data: {self.camera.name})") from None
             label = cv2.resize(label, (w, h), interpolation=cv2.INTER_NEAREST)

@@ -22,7 +22,7 @@ from ..outputs import open_output_dir
 from ..parallel import RESUME_HINT, stopped_as
 from ..geometry import CameraModel, FrameError, FrameGeometry, check_rgbd
 from .config import EXPORT_TOLERANCE
-from ..sslg.mounting import turned_half
+from ..sslg.mounting import turned
 from .checkpoint import camera_of, frame_inputs, geometry_of, input_tensors, load_checkpoint, meta_camera_record, normalise_rgb
 
 __all__ = ["load_checkpoint", "prepare_inputs", "predict_label", "predict_folder", "predict_stream", "export_onnx"]
@@ -54,13 +54,14 @@ def predict_label(
 ) -> np.ndarray:
     """uint8 label (0/1/2) of a full-size frame at the processing size of
     ``geometry`` (default: the checkpoint's), on the frame as recorded (a camera
-    mounted upside down is seen upright by the network, its label turned back)."""
+    mounted rolled, upside down or on its side, is seen upright by the network, its label turned back)."""
     x_rgb, x_d = prepare_inputs(rgb, depth_mm, meta, camera, geometry)
     dev = next(model.parameters()).device
     logits = model(x_rgb.to(dev), x_d.to(dev))
     logits = F.interpolate(logits, size=(geometry or geometry_of(meta)).proc_shape, mode="bilinear", align_corners=False)
     label = logits.argmax(1)[0].to(torch.uint8).cpu().numpy()
-    return turned_half(label) if (camera or camera_of(meta)).upside_down else label
+    roll = (camera or camera_of(meta)).mounted_roll
+    return turned(label, -roll) if roll else label
 
 
 def predict_folder(

@@ -390,8 +390,8 @@ def generate_label(
         The mode (:func:`~drivable.sslg.params.params_for_mode`).
     camera, geometry
         The camera (Eq. 4) and the frame geometry (crop and processing size).
-        A camera mounted ``upside_down`` has its frame turned upright first and
-        the results turned back (:mod:`~drivable.sslg.mounting`).
+        A camera mounted rolled (``mounted_roll``: upside down, on its side) has
+        its frame turned upright first and the results turned back (:mod:`~drivable.sslg.mounting`).
     prior : Prior, optional
         The ground of the stream's previous frames (default mode; see
         :mod:`~drivable.sslg.tracking`): blended with this frame's, or standing
@@ -413,9 +413,9 @@ def generate_label(
     FrameError
         For unusable input (dtype, size, no valid depth).
     """
-    if camera.upside_down:  # (turned upright, labelled, and the results turned back onto the frame as recorded)
+    if camera.mounted_roll:  # (turned upright, labelled, and the results turned back onto the frame as recorded)
         rgb, depth_mm, upright, upright_geometry = upright_frame(rgb, depth_mm, camera, geometry)
-        return turned_back(generate_label(rgb, depth_mm, params, upright, upright_geometry, prior, smoother))
+        return turned_back(generate_label(rgb, depth_mm, params, upright, upright_geometry, prior, smoother), camera.mounted_roll)
     t0 = time.perf_counter()
     frame = prepare_frame(rgb, depth_mm, params, camera, geometry)
     if smoother is not None:

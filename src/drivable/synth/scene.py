@@ -451,9 +451,9 @@ def sample_scene(
     """
     rng = np.random.default_rng(seed)
     pose = CameraPose(_u(rng, ranges.height_m), _u(rng, ranges.pitch_deg), _u(rng, ranges.roll_deg))
-    if camera.upside_down:  # (hanging under a shelf or an arm: the same scene, the camera rolled by 180 deg)
-        pose = replace(pose, roll_deg=pose.roll_deg + 180.0)
-        camera, geometry = camera.upright(), geometry.turned()  # (objects placed in its view as seen upright)
+    if camera.mounted_roll:  # (hanging under a shelf or an arm, or on its side: the same scene, the camera rolled)
+        pose = replace(pose, roll_deg=pose.roll_deg + camera.mounted_roll)
+        camera, geometry = camera.upright(), geometry.turned(camera.mounted_roll)  # (objects placed in its view as seen upright)
     kind, colour, params = _sample_ground(rng)
     left, right = _sample_side(rng), _sample_side(rng)
     glossy = False
