@@ -318,3 +318,40 @@ def test_synth_label_info_of_a_camera_on_its_side(tmp_path, capsys):
     assert "mounted on its left side (rolled 270 deg)" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main(["label", str(data), "--out", str(tmp_path / "x"), "--mounted-roll", "45"])
+
+
+def test_networks_see_a_camera_on_its_side_upright(scenes, tmp_path):
+    """A camera on its side's frame (an upright frame turned a quarter, its camera
+    and crop alike) gives a network the upright frame's inputs, and its prediction
+    comes back turned onto the frame as recorded, through PyTorch and the ONNX engine."""
+    pytest.importorskip("torch")
+    from drivable.nets.checkpoint import checkpoint_meta, frame_inputs
+    from drivable.nets.config import DataConfig, TrainConfig
+    from drivable.nets.models import build_model
+    from drivable.nets.predict import predict_label
+    import torch
+
+    frame = scenes[False][2]
+    rgb, depth = frame["rgb"], frame["depth_mm"]
+    g = default_geometry(D435)
+    side, side_geometry = replace(replace(D435, mounted_roll=270).upright(), mounted_roll=90), g.turned(270)
+    side_rgb, side_depth = turned(rgb, -90), turned(depth, -90)
+    a = frame_inputs(rgb, depth, size=(96, 160), depth_input="disparity", camera=D435, geometry=g)
+    b = frame_inputs(side_rgb, side_depth, size=(96, 160), depth_input="disparity", camera=side, geometry=side_geometry)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    torch.manual_seed(0)
+    model = build_model("fastrgbd", width=0.25).eval()
+    meta = checkpoint_meta(TrainConfig(model="fastrgbd", width=0.25, data=DataConfig(size=(96, 160))), D435, g)
+    upright = predict_label(model, meta, rgb, depth, D435, g)
+    on_side = predict_label(model, meta, side_rgb, side_depth, side, side_geometry)
+    assert len(np.unique(upright)) > 1 and np.array_equal(on_side, turned(upright, -90))
+    if importlib.util.find_spec("onnxruntime") is not None:
+        from drivable.nets.checkpoint import save_checkpoint
+        from drivable.nets.predict import export_onnx
+        from drivable.runtime import OnnxEngine
+
+        save_checkpoint(tmp_path / "m.pt", {**meta, "state_dict": model.state_dict()})
+        export_onnx(tmp_path / "m.pt", tmp_path / "m.onnx")
+        x, _ = OnnxEngine(tmp_path / "m.onnx", D435, g)(rgb, depth)
+        y, _ = OnnxEngine(tmp_path / "m.onnx", side, side_geometry)(side_rgb, side_depth)
+        assert y.shape == side_geometry.proc_shape and np.array_equal(y, turned(x, -90))

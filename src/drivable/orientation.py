@@ -4,9 +4,10 @@ A camera hanging under a bracket is often mounted upside down (rolled 180 deg);
 one on its side (rolled 90 or 270 deg) sees more of the ground before it and
 above it.  Taken as upright, its ground lies at the top or at one side of the
 frame, which no ground line of Eq. 5 draws (the disparity of the ground grows
-with the row): its frames are mostly refused as no ground (17.1 % mIoU on twelve
-D435 scenes hanging, 93.8 when it is said to be upside down).  Turned upright,
-the same frames show the ground line.
+with the row): a hanging camera's frames are mostly refused as no ground (17.1 %
+mIoU on twelve D435 scenes, 93.8 when it is said to be upside down); a camera on
+its side has its ground found by the 3-D fit, rolled by 90 deg, and its anomalies
+lost (57.7, against 93.8).  Turned upright, the same frames show the ground line.
 
 :func:`judge_orientation` labels each of a few frames as taken and turned by 180
 deg and by a quarter either way (:func:`judge_frame`), and counts the frames that

@@ -58,9 +58,10 @@ def predict_label(
     x_rgb, x_d = prepare_inputs(rgb, depth_mm, meta, camera, geometry)
     dev = next(model.parameters()).device
     logits = model(x_rgb.to(dev), x_d.to(dev))
-    logits = F.interpolate(logits, size=(geometry or geometry_of(meta)).proc_shape, mode="bilinear", align_corners=False)
-    label = logits.argmax(1)[0].to(torch.uint8).cpu().numpy()
     roll = (camera or camera_of(meta)).mounted_roll
+    upright = (geometry or geometry_of(meta)).turned(roll)  # (the network sees the frame turned upright: its processing shape)
+    logits = F.interpolate(logits, size=upright.proc_shape, mode="bilinear", align_corners=False)
+    label = logits.argmax(1)[0].to(torch.uint8).cpu().numpy()
     return turned(label, -roll) if roll else label
 
 
