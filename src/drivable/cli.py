@@ -109,10 +109,6 @@ def _mounted_roll(text: str) -> int:
     return roll
 
 
-def _orientation_flag(roll: int) -> str:
-    """The flag that says a camera is mounted at ``roll``."""
-    return {0: "--upright", 180: "--upside-down"}.get(roll, f"--mounted-roll {roll}")
-
 
 def _camera_flags_given(args: argparse.Namespace) -> bool:
     return any(getattr(args, f) is not None for f in CAMERA_FLAGS)
@@ -607,7 +603,7 @@ def _oriented(args: argparse.Namespace, choice, sample):
 def _judged(vote, choice):
     """``choice`` turned where ``vote`` (an :class:`~drivable.orientation.OrientationVote`)
     says so; said either way."""
-    from .orientation import turn_words, turned_camera
+    from .orientation import orientation_flag, turn_words, turned_camera
 
     def seen(turn: int) -> str:
         n = vote.only.get(turn, 0)
@@ -628,7 +624,7 @@ def _judged(vote, choice):
         turn = max((t for t in vote.only if t), key=lambda t: vote.only[t])
         roll = (taken + turn) % 360
         print(f"warning: {seen(turn)}, {vote.as_taken} only as taken: if the camera is mounted {turn_words(roll)}, label with "
-              f"{_orientation_flag(roll)}")
+              f"{orientation_flag(roll)}")
     return choice
 
 

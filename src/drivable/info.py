@@ -224,7 +224,7 @@ def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, re
     ground either, by a quarter) shows the ground and the frame as taken none
     (:func:`~drivable.orientation.judge_frame`): the camera may be mounted another
     way than taken, as ``label`` judges on five frames."""
-    from .orientation import judge_frame, turn_words, turned_camera
+    from .orientation import judge_frame, orientation_flag, turn_words, turned_camera
     from .sslg import generate_label, params_for_mode
 
     params = params_for_mode("default")
@@ -235,7 +235,7 @@ def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, re
         return []
     other, roll = judgement.results[turn], (choice.camera.mounted_roll + turn) % 360
     pose = other.camera_pose
-    flag = {0: "--upright", 180: "--upside-down"}.get(roll, f"--mounted-roll {roll}")
+    flag = orientation_flag(roll)
     return [f"  warning: turned by {turn} deg, this frame shows the ground: the camera {pose['height_m']:.2f} m above it, "
             f"pitched {pose['pitch_deg']:.1f} deg, {100 * judgement.shares[turn]:.0f} % drivable (as taken: "
             f"{100 * judgement.shares[0]:.0f} %). If the camera is mounted {turn_words(roll)}, label with {flag}; label finds it "

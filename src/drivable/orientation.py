@@ -35,7 +35,7 @@ import numpy as np
 from .geometry import CameraModel, FrameError, FrameGeometry
 
 __all__ = ["OrientationVote", "FrameJudgement", "judge_frame", "judge_orientation", "ground_share", "turned_camera",
-           "TURNED_MIN_SHARE", "DOMINANCE", "TURNED_MAJORITY", "LIVE_JUDGED_FRAMES", "NO_GROUND_SHARE", "TURNS", "turn_words"]
+           "TURNED_MIN_SHARE", "DOMINANCE", "TURNED_MAJORITY", "LIVE_JUDGED_FRAMES", "NO_GROUND_SHARE", "TURNS", "turn_words", "orientation_flag"]
 
 TURNED_MIN_SHARE = 0.05
 """A frame shows its ground at a turn where the ground found gives at least this
@@ -77,6 +77,15 @@ def turn_words(roll: int) -> str:
     """
     return {0: "upright", 90: "on its right side (rolled 90 deg)", 180: "upside down",
             270: "on its left side (rolled 270 deg)"}[roll % 360]
+
+
+def orientation_flag(roll: int) -> str:
+    """The flag of ``label`` (and every command that reads frames) that says a camera is mounted at ``roll``.
+
+    >>> orientation_flag(0), orientation_flag(270)
+    ('--upright', '--mounted-roll 270')
+    """
+    return {0: "--upright", 180: "--upside-down"}.get(roll % 360, f"--mounted-roll {roll % 360}")
 
 
 def ground_share(result, camera: CameraModel) -> float:
