@@ -355,3 +355,31 @@ def test_networks_see_a_camera_on_its_side_upright(scenes, tmp_path):
         x, _ = OnnxEngine(tmp_path / "m.onnx", D435, g)(rgb, depth)
         y, _ = OnnxEngine(tmp_path / "m.onnx", side, side_geometry)(side_rgb, side_depth)
         assert y.shape == side_geometry.proc_shape and np.array_equal(y, turned(x, -90))
+
+
+def test_the_vote_counts_a_frame_for_the_turn_whose_ground_dominates(capsys):
+    """A frame counts for the turn that shows its ground where every other turn shows
+    under half as much (a wall beside the camera, seen turned, is far smaller than
+    the ground before it); the camera is taken as turned where three of five frames
+    (and none as taken) count for that turn, and a split vote warns, naming the flag."""
+    from drivable.cli import _judged
+    from drivable.cameras import CameraChoice
+    from drivable.orientation import FrameJudgement, OrientationVote
+
+    assert FrameJudgement({0: 0.08, 180: 0.0, 90: 0.55, 270: 0.0}, {}).only == 90  # (a wall as taken, the ground on a side)
+    assert FrameJudgement({0: 0.30, 180: 0.40, 90: 0.0, 270: 0.0}, {}).only is None  # (a floor and a ceiling alike)
+    assert FrameJudgement({0: 0.03, 180: 0.0, 90: 0.0, 270: 0.0}, {}).only is None  # (too little to judge by)
+    assert FrameJudgement({0: 0.005, 180: 0.0, 90: 0.0, 270: 0.0}, {}).shown is False
+    vote = OrientationVote()
+    for shares in ({0: 0.0, 180: 0.0, 90: 0.5, 270: 0.0},) * 3 + ({0: 0.0, 180: 0.0, 90: 0.0, 270: 0.0},) * 2:
+        vote = vote.counted(FrameJudgement(shares, {}))
+    assert (vote.frames, vote.shown, vote.turn) == (5, 3, 90)
+    assert OrientationVote(5, {90: 3, 0: 1}, 5).turn == 0 and OrientationVote(5, {180: 2, 90: 1}, 5).turn == 0
+    choice = CameraChoice(D435, default_geometry(D435), "the d435 preset")
+    turned = _judged(OrientationVote(5, {90: 3}, 4), choice)
+    assert turned.camera.mounted_roll == 90 and "mounted on its right side" in turned.source
+    assert "3 of the 5 frames looked at show their ground turned by 90 deg (1 shows none any way)" in capsys.readouterr().out
+    assert _judged(OrientationVote(5, {270: 3, 0: 1}, 5), choice) is choice
+    said = capsys.readouterr().out
+    assert "warning: 3 of the 5 frames looked at show their ground turned by 270 deg, 1 as taken" in said
+    assert "label with --mounted-roll 270" in said

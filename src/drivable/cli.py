@@ -109,7 +109,6 @@ def _mounted_roll(text: str) -> int:
     return roll
 
 
-
 def _camera_flags_given(args: argparse.Namespace) -> bool:
     return any(getattr(args, f) is not None for f in CAMERA_FLAGS)
 
@@ -623,7 +622,7 @@ def _judged(vote, choice):
     if vote.turned:
         turn = max((t for t in vote.only if t), key=lambda t: vote.only[t])
         roll = (taken + turn) % 360
-        print(f"warning: {seen(turn)}, {vote.as_taken} only as taken: if the camera is mounted {turn_words(roll)}, label with "
+        print(f"warning: {seen(turn)}, {vote.as_taken} as taken: if the camera is mounted {turn_words(roll)}, label with "
               f"{orientation_flag(roll)}")
     return choice
 
