@@ -383,3 +383,23 @@ def test_the_vote_counts_a_frame_for_the_turn_whose_ground_dominates(capsys):
     said = capsys.readouterr().out
     assert "warning: 3 of the 5 frames looked at show their ground turned by 270 deg, 1 as taken" in said
     assert "label with --mounted-roll 270" in said
+
+
+def test_a_network_for_a_camera_on_its_side_sees_its_frames_taller_than_wide(tmp_path):
+    """``train`` without ``--size``: the default input size, turned to the shape of
+    the frames once upright (320x240 for a D435 on its side, 240x320 upright and
+    upside down); ``--size`` is kept as given."""
+    import argparse
+
+    from drivable.cameras import write_camera_json
+    from drivable.cli import _input_size
+
+    sizes = {}
+    for roll in (0, 90, 180, 270):
+        labels = tmp_path / f"labels{roll}"
+        labels.mkdir()
+        camera = replace(D435, mounted_roll=roll)
+        write_camera_json(labels, camera, default_geometry(camera))
+        sizes[roll] = _input_size(argparse.Namespace(size=None, data_dir=tmp_path / "none"), labels)
+    assert sizes == {0: (240, 320), 90: (320, 240), 180: (240, 320), 270: (320, 240)}
+    assert _input_size(argparse.Namespace(size=[64, 96], data_dir=tmp_path), tmp_path / "labels90") == (64, 96)

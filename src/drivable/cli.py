@@ -166,18 +166,38 @@ def _add_training_options(p: argparse.ArgumentParser) -> None:
     for name, (text, choices) in TRAINING_OPTIONS.items():
         default = getattr(cfg, name)
         g.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default, choices=choices, help=f"{text} (%(default)s)")
-    g.add_argument("--size", type=int, nargs=2, default=data.size, metavar=("H", "W"), help="network input height and width (%(default)s)")
+    g.add_argument("--size", type=int, nargs=2, default=None, metavar=("H", "W"),
+                   help=f"network input height and width (default {data.size[0]} {data.size[1]}; {data.size[1]} {data.size[0]} "
+                        "where the frames, turned upright, are taller than wide: a camera on its side)")
     g.add_argument("--depth-input", default=data.depth_input, choices=get_args(DepthInput), help="the depth channel the network sees (%(default)s)")
     g.add_argument("--no-augment", dest="augment", action="store_false", default=data.augment, help="no flips, crops or colour jitter")
     g.add_argument("--bf16", action="store_true", default=cfg.bf16, help="bfloat16 autocast (GPUs, CPUs with AMX-BF16 or AVX512-BF16; emulated and slower than fp32 elsewhere)")
     g.add_argument("--channels-last", action="store_true", default=cfg.channels_last, help="channels-last memory format (faster with --bf16 on CPUs)")
 
 
-def _train_config(args: argparse.Namespace, model: str = TrainConfig.model) -> TrainConfig:
+def _input_size(args: argparse.Namespace, labels: Path | None) -> tuple[int, int]:
+    """``--size``, else :class:`~drivable.nets.config.DataConfig`'s, turned to the
+    shape of the training camera's frames once upright (taller than wide for a
+    camera on its side: the network then sees them without squeezing them across)."""
+    from .cameras import labels_camera
+    from .dataset import DatasetError
+
+    if args.size is not None:
+        return tuple(args.size)
+    h, w = DataConfig.size
+    try:
+        choice = labels_camera(args.data_dir, labels)
+    except (DatasetError, OSError, ValueError):
+        return h, w
+    up_h, up_w = choice.geometry.turned(choice.camera.mounted_roll).proc_shape
+    return (w, h) if up_h > up_w else (h, w)
+
+
+def _train_config(args: argparse.Namespace, model: str = TrainConfig.model, labels: Path | None = None) -> TrainConfig:
     return TrainConfig(
         model=model,
         width=args.width,
-        data=DataConfig(size=tuple(args.size), depth_input=args.depth_input, augment=args.augment),
+        data=DataConfig(size=_input_size(args, labels), depth_input=args.depth_input, augment=args.augment),
         epochs=args.epochs,
         batch_size=args.batch_size,
         lr=args.lr,
@@ -887,7 +907,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from .nets.train import train
 
-    cfg = _train_config(args, model=args.model)
+    cfg = _train_config(args, model=args.model, labels=args.labels)
     result = train(args.data_dir, args.labels, args.out, cfg, val_labels=args.val_labels, resume=args.resume,
                    progress=not args.quiet, init_weights=args.init_weights, overwrite=args.overwrite)
     if int(os.environ.get("RANK", "0")) == 0:
