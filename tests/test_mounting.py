@@ -155,6 +155,28 @@ def test_a_bag_of_an_upside_down_camera(tmp_path):
         assert np.array_equal(read_label(tmp_path / "found" / "label" / name), read_label(tmp_path / "a" / "label" / name))
 
 
+def test_a_bag_of_a_camera_on_its_side(tmp_path):
+    """``label BAG --mounted-roll 90`` on frames an upright camera's turned a quarter
+    anticlockwise (what a camera on its right side records; the bag's camera_info is
+    of those frames): the labels of the upright frames, with the principal point
+    turned alike, turned; not said, it is found on its side."""
+    from helpers import scene_frame, write_bag
+
+    frames = [scene_frame(k)[:2] for k in range(2)]
+    side = write_bag(tmp_path / "side.bag", [(turned(rgb, -90), turned(d, -90), 10**9 + k * 33_000_000)
+                                              for k, (rgb, d) in enumerate(frames)], kind="ros1")
+    upright = write_bag(tmp_path / "upright.bag", [(rgb, d, 10**9 + k * 33_000_000) for k, (rgb, d) in enumerate(frames)], kind="ros1")
+    h, w = frames[0][1].shape  # (the side bag's principal point (h/2, w/2) of its w-tall frames: upright, (w-1-w/2, h/2))
+    assert main(["label", str(side), "--out", str(tmp_path / "a"), "--mounted-roll", "90", "--quiet"]) == 0
+    assert main(["label", str(upright), "--out", str(tmp_path / "b"), "--cx", str(w - 1 - w / 2), "--quiet"]) == 0
+    assert main(["label", str(side), "--out", str(tmp_path / "found"), "--quiet"]) == 0
+    assert read_camera_file(tmp_path / "found" / "camera.json")[0].mounted_roll == 90
+    for k in range(2):
+        name = f"frame{k:06d}.png"
+        a, b, found = (read_label(tmp_path / x / "label" / name) for x in ("a", "b", "found"))
+        assert (a == 1).mean() > 0.3 and np.array_equal(a, turned(b, -90)) and np.array_equal(found, a)
+
+
 def test_label_finds_a_camera_mounted_upside_down_where_nothing_says_which_way_up(tmp_path, capsys):
     """A preset says nothing of how the camera is mounted: label looks at five frames
     both ways up, and takes a camera whose frames show their ground only turned by

@@ -88,7 +88,7 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
     g.add_argument("--crop", type=int, nargs=4, default=None, metavar=("ROW0", "ROW1", "COL0", "COL1"),
                    help="process this part of the frame (end exclusive; default: GMRPD's crop for GMRPD frames, else all)")
     g.add_argument("--proc-size", type=int, nargs=2, default=None, metavar=("H", "W"),
-                   help="processing size (default: 640 wide, the aspect kept)")
+                   help="processing size (default: the longer side 640, the aspect kept)")
 
 
 CAMERA_FLAGS = ("camera", "fx", "fy", "focal", "cx", "cy", "baseline", "depth_scale", "min_depth_mm", "max_depth_mm",

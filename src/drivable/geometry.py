@@ -465,29 +465,40 @@ class FrameGeometry:
 GMRPD_GEOMETRY = FrameGeometry()
 
 PROCESSING_WIDTH = 640
-"""Frames other than GMRPD's are processed whole at this width, their aspect kept
-(the paper's processing size is 640x480)."""
+"""Frames other than GMRPD's are processed whole with their longer side (their width,
+but for frames taller than wide) this long, their aspect kept (the paper's processing
+size is 640x480): a camera on its side is processed as finely as upright."""
 
 
-def whole_frame_geometry(width: int, height: int, proc_width: int = PROCESSING_WIDTH, proc_height: int | None = None) -> FrameGeometry:
-    """The whole frame, resized to ``proc_width`` with its aspect kept (or to ``proc_height``).
+def whole_frame_geometry(width: int, height: int, proc_width: int | None = None, proc_height: int | None = None) -> FrameGeometry:
+    """The whole frame, resized to ``proc_width`` with its aspect kept (or to
+    ``proc_height``); neither given, its longer side to :data:`PROCESSING_WIDTH`.
 
     Examples
     --------
     >>> g = whole_frame_geometry(1242, 375)
     >>> g.proc_shape, g.crop_shape
     ((193, 640), (375, 1242))
+    >>> whole_frame_geometry(720, 1280).proc_shape  # (taller than wide: the frame of a camera on its side, say)
+    (640, 360)
     """
+    if proc_width is None and proc_height is None:
+        if height > width:
+            proc_height = PROCESSING_WIDTH
+        else:
+            proc_width = PROCESSING_WIDTH
     if proc_height is None:
         proc_height = max(int(round(proc_width * height / width)), 2)
+    if proc_width is None:
+        proc_width = max(int(round(proc_height * width / height)), 2)
     return FrameGeometry(height, width, 0, height, 0, width, proc_height, proc_width)
 
 
 def default_geometry(camera: CameraModel, width: int | None = None, height: int | None = None) -> FrameGeometry:
     """The processing geometry of ``camera``'s frames: GMRPD's crop (rows 0..689,
     columns 180..1099 -> 640x480) for 1280x720 frames of the GMRPD D415, so that
-    reference mode keeps its parity with the authors' demo; the whole frame at a
-    width of 640 for any other camera or size."""
+    reference mode keeps its parity with the authors' demo; the whole frame with its
+    longer side 640 for any other camera or size."""
     width = camera.width if width is None else width
     height = camera.height if height is None else height
     gmrpd = (camera.fx, camera.fy_px, camera.principal_point) == (D415.fx, D415.fy_px, D415.principal_point)
