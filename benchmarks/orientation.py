@@ -11,8 +11,9 @@ kind (plain; with boundaries and markings) it renders ``--n`` frames and runs
 upright, as ``label`` does where nothing says how it is mounted.  Prints a Markdown
 table: per preset and roll, the sets judged as mounted, those judged turned another
 way than mounted, and the frames of each set counted for the turn judged (or the one
-most voted for; and those counted for the camera as taken); then the verdict on
-GMRPD's five real frames.
+most voted for; and those counted for the camera as taken); then the verdicts on
+GMRPD's five real frames, as recorded and turned as its D415 would record them
+hanging or on either side.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from drivable.dataset import example_data_dir, list_frames, read_frame  # noqa: 
 from drivable.geometry import GMRPD_GEOMETRY, D415, default_geometry  # noqa: E402
 from drivable.orientation import judge_orientation, turn_words  # noqa: E402
 from drivable.parallel import init_worker  # noqa: E402
+from drivable.sslg.mounting import turned  # noqa: E402
 from drivable.synth import SynthConfig, render_frame, sample_scene  # noqa: E402
 from drivable.synth.scene import ranges_for  # noqa: E402
 
@@ -83,6 +85,12 @@ def main() -> None:
     vote = judge_orientation(gmrpd, D415, GMRPD_GEOMETRY)
     print(f"\nGMRPD's {vote.frames} real frames: {vote.turned} counted for a turn, {vote.as_taken} for the camera as taken; "
           f"judged {turn_words(vote.turn)}")
+    for roll in (180, 90, 270):  # (turned as its D415 would record them mounted so: the camera and its crop turned alike)
+        back = (360 - roll) % 360
+        taken = replace(replace(D415, mounted_roll=back).upright(), mounted_roll=0)
+        vote = judge_orientation([(turned(rgb, -roll), turned(d, -roll)) for rgb, d in gmrpd], taken, GMRPD_GEOMETRY.turned(back))
+        print(f"  turned as mounted {turn_words(roll)}: {vote.only.get(roll, 0)} of {vote.frames} counted for that turn; "
+              f"judged {turn_words(vote.turn)}")
 
 
 if __name__ == "__main__":

@@ -425,3 +425,18 @@ def test_a_network_for_a_camera_on_its_side_sees_its_frames_taller_than_wide(tmp
         sizes[roll] = _input_size(argparse.Namespace(size=None, data_dir=tmp_path / "none"), labels)
     assert sizes == {0: (240, 320), 90: (320, 240), 180: (240, 320), 270: (320, 240)}
     assert _input_size(argparse.Namespace(size=[64, 96], data_dir=tmp_path), tmp_path / "labels90") == (64, 96)
+
+
+def test_gmrpds_real_frames_turned_are_judged_as_the_camera_would_be_mounted(real_frames):
+    """GMRPD's five real frames turned as its D415 would record them hanging or on
+    either side (the camera and its crop turned alike): judged so, every frame
+    counted for that turn; the frames as recorded are judged upright."""
+    from drivable.geometry import D415, GMRPD_GEOMETRY
+
+    frames = [(f["rgb"], f["depth"]) for f in real_frames.values()]
+    assert judge_orientation(frames, D415, GMRPD_GEOMETRY).only == {0: 5}
+    for roll in (90, 180, 270):
+        back = (360 - roll) % 360  # (the camera whose frames, turned upright by `roll`, are GMRPD's)
+        taken = replace(replace(D415, mounted_roll=back).upright(), mounted_roll=0)
+        vote = judge_orientation([(turned(rgb, -roll), turned(d, -roll)) for rgb, d in frames], taken, GMRPD_GEOMETRY.turned(back))
+        assert vote.turn == roll and vote.only == {roll: 5}, (roll, vote)
