@@ -759,10 +759,10 @@ def _cmd_label(args: argparse.Namespace) -> int:
     g = choice.geometry
     print(f"camera: {choice.camera.name} ({choice.source}); processing {g.crop_shape[1]}x{g.crop_shape[0]} "
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
-    if stream is None:
-        _note_invalid_bands(refs[0], choice)
     sample = _once(_label_sample(args, choice.camera, None if stream is not None else refs))
     choice = _calibrated(args, _oriented(args, choice, sample), sample)
+    if stream is None:  # (once it is known how the camera is mounted: its bands lie at the ground's side)
+        _note_invalid_bands(refs[0], choice)
     _warn_implausible(args, choice, sample)
     job = LabelJob(args.out, args.mode, camera=choice.camera, geometry=g, vis=args.vis, full_size=args.full_size,
                    ground_tracking=args.ground_tracking, depth_smoothing=args.depth_smoothing, method=getattr(args, "method", "sslg"))
