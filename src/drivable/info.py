@@ -87,6 +87,7 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     mode); and whether it can be labelled.  Depth mostly outside the camera's range
     or a camera implausibly high says which flag to look at."""
     from .geometry import RANGE_ERROR_FACTOR, FrameError, size_mismatch
+    from .orientation import turned_camera
     from .sslg import generate_label, params_for_mode
     from .sslg.pipeline import HEIGHT_NOISE_SIGMAS
 
@@ -100,13 +101,13 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     if share < 0.2:
         lines.append(f"  warning: most depth lies outside the camera's range ({camera.min_depth_mm / 1000:g}-"
                      f"{camera.max_depth_mm / 1000:g} m): are the depth units right (--depth-scale MM_PER_UNIT)?")
-    lines += band_note(valid, camera, choice.geometry)
     try:
         result = generate_label(rgb, depth_mm, params_for_mode("default"), camera, choice.geometry)
     except FrameError as exc:
-        return lines + [f"  cannot be labelled: {exc}"], False
+        return lines + band_note(valid, camera, choice.geometry) + [f"  cannot be labelled: {exc}"], False
     pose = result.camera_pose
-    turned = _turned_hint(rgb, depth_mm, choice, result)
+    turned, turn = _turned_hint(rgb, depth_mm, choice, result)
+    lines += band_note(valid, turned_camera(camera, turn) if turn else camera, choice.geometry)  # (the ground's side as it looks mounted)
     if result.status != "ok" or "height_m" not in pose:
         return lines + [f"  no ground found: {result.message or result.status}"] + turned, True
     pitch, roll = (round(pose.get(k, float("nan")), 1) + 0.0 for k in ("pitch_deg", "roll_deg"))  # (no "-0.0")
@@ -118,7 +119,8 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     reach = min(reach, camera.noise.max_range_mm(RANGE_ERROR_FACTOR * params.anomaly_height_mm, camera), camera.max_depth_mm)
     lines.append(f"  ground trusted out to {reach / 1000:.1f} m: its depth noise there still tells a {params.anomaly_height_mm / 10:g} cm "
                  f"anomaly from the ground, seen from this height (the camera's depth reaches {camera.max_depth_mm / 1000:g} m)")
-    lines += _noise_lines(result, camera, choice.geometry)
+    if not turn:  # (a ground the frame shows better turned is not the one to measure the depth's noise on)
+        lines += _noise_lines(result, camera, choice.geometry)
     if pose["height_m"] > HIGHEST_MOUNT_M:
         lines.append(f"  warning: a camera over {HIGHEST_MOUNT_M:g} m above the ground: are the depth units (--depth-scale) "
                      "and the focal length right?")
@@ -219,11 +221,11 @@ def band_note(valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -
             f"(its invalid bands): those pixels are labelled unknown. To leave them out, give --crop {' '.join(map(str, crop))}"]
 
 
-def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> list[str]:
-    """A warning where the first frame turned (by 180 deg, or where that shows no
-    ground either, by a quarter) shows the ground and the frame as taken none
-    (:func:`~drivable.orientation.judge_frame`): the camera may be mounted another
-    way than taken, as ``label`` judges on five frames."""
+def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> tuple[list[str], int]:
+    """A warning where the first frame turned (by 180 deg or a quarter) shows its
+    ground and as taken far less (:func:`~drivable.orientation.judge_frame`): the
+    camera may be mounted another way than taken, as ``label`` judges on five
+    frames; and that turn (0: none)."""
     from .orientation import judge_frame, orientation_flag, turn_words, turned_camera
     from .sslg import generate_label, params_for_mode
 
@@ -232,11 +234,11 @@ def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, re
                                                                           choice.geometry), choice.camera)
     turn = judgement.only
     if not turn:
-        return []
+        return [], 0
     other, roll = judgement.results[turn], (choice.camera.mounted_roll + turn) % 360
     pose = other.camera_pose
     flag = orientation_flag(roll)
     return [f"  warning: turned by {turn} deg, this frame shows the ground: the camera {pose['height_m']:.2f} m above it, "
             f"pitched {pose['pitch_deg']:.1f} deg, {100 * judgement.shares[turn]:.0f} % drivable (as taken: "
             f"{100 * judgement.shares[0]:.0f} %). If the camera is mounted {turn_words(roll)}, label with {flag}; label finds it "
-            f"where most of five frames show this and nothing (no flag, no mounted_roll in its camera file) says how the camera is mounted"]
+            f"where most of five frames show this and nothing (no flag, no mounted_roll in its camera file) says how the camera is mounted"], turn
