@@ -54,8 +54,7 @@ def judge_set(camera_name: str, mounting: str, roll: int, features: bool, n: int
         f = render_frame(sample_scene(seed * 1000 + k, ranges, rendered, default_geometry(rendered)), config)
         frames.append((f["rgb"], f["depth_mm"]))
     vote = judge_orientation(frames, taken, default_geometry(taken))
-    turned = [t for t in vote.only if t]
-    shown = vote.turn or (max(turned, key=vote.only.get) if turned else 0)
+    shown = vote.turn or vote.leading_turn
     return camera_name, mounting, roll, features, vote.frames, vote.turn, vote.only.get(shown, 0) if shown else 0, vote.as_taken
 
 

@@ -640,7 +640,7 @@ def _judged(vote, choice):
         return replace(choice, camera=turned_camera(choice.camera, vote.turn),
                        source=f"{choice.source}, mounted {turn_words(roll)} as its frames show")
     if vote.turned:
-        turn = max((t for t in vote.only if t), key=lambda t: vote.only[t])
+        turn = vote.leading_turn
         roll = (taken + turn) % 360
         print(f"warning: {seen(turn)}, {vote.as_taken} as taken: if the camera is mounted {turn_words(roll)}, label with "
               f"{orientation_flag(roll)}")

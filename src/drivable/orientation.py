@@ -175,6 +175,12 @@ class OrientationVote:
         return sum(n for t, n in self.only.items() if t)
 
     @property
+    def leading_turn(self) -> int:
+        """The turn other than as taken that most frames are counted for (0: none)."""
+        turns = [t for t in self.only if t]
+        return max(turns, key=lambda t: self.only[t]) if turns else 0
+
+    @property
     def as_taken(self) -> int:
         """The frames counted for the camera as taken."""
         return self.only.get(0, 0)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..geometry import CameraModel, FrameGeometry, check_rgbd
 
-__all__ = ["turned", "turned_half", "upright_frame", "turned_back"]
+__all__ = ["turned", "turned_box", "upright_frame", "turned_back"]
 
 NEW_ARRAYS = frozenset({"label", "rgb"})
 """What :func:`turned_back` turns into new arrays (written out, drawn on); the other
@@ -67,15 +67,6 @@ def turned(image: np.ndarray, degrees: int) -> np.ndarray:
 def _turned_view(image: np.ndarray, degrees: int) -> np.ndarray:
     """:func:`turned` as a view (``np.rot90`` turns anticlockwise)."""
     return np.rot90(image, k=-(_quarter(degrees) // 90))
-
-
-def turned_half(image: np.ndarray) -> np.ndarray:
-    """``image`` (2-D, or 2-D with channels) turned by 180 deg, as a new array.
-
-    >>> turned_half(np.array([[1, 2, 3], [4, 5, 6]], np.uint16)).tolist()
-    [[6, 5, 4], [3, 2, 1]]
-    """
-    return turned(image, 180)
 
 
 def upright_frame(rgb: np.ndarray, depth_mm: np.ndarray, camera: CameraModel,
