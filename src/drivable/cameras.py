@@ -37,7 +37,8 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from .dataset import DatasetError, write_json
-from .geometry import D415, PROCESSING_WIDTH, UNKNOWN_SENSOR_NOISE, CameraModel, DepthNoise, FrameGeometry, default_geometry
+from .geometry import (D415, PROCESSING_WIDTH, UNKNOWN_SENSOR_NOISE, CameraModel, DepthNoise, FrameGeometry, default_geometry,
+                       processing_shape)
 
 __all__ = [
     "CAMERAS",
@@ -362,8 +363,7 @@ def _geometry(camera: CameraModel, recorded: FrameGeometry | None, crop: tuple[i
         raise DatasetError(f"--crop {r0} {r1} {c0} {c1} does not fit the {camera.width}x{camera.height} frame")
     if proc_size is None:  # (the crop's longer side at most PROCESSING_WIDTH, its aspect kept)
         ch, cw = r1 - r0, c1 - c0
-        side = min(PROCESSING_WIDTH, max(ch, cw))
-        proc_size = (side, max(int(round(side * cw / ch)), 2)) if ch > cw else (max(int(round(side * ch / cw)), 2), side)
+        proc_size = processing_shape(ch, cw, min(PROCESSING_WIDTH, max(ch, cw)))
     return FrameGeometry(camera.height, camera.width, r0, r1, c0, c1, int(proc_size[0]), int(proc_size[1]))
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "GMRPD_GEOMETRY",
     "PROCESSING_WIDTH",
     "whole_frame_geometry",
+    "processing_shape",
     "default_geometry",
     "disparity_camera",
     "camera_rotation",
@@ -470,6 +471,17 @@ but for frames taller than wide) this long, their aspect kept (the paper's proce
 size is 640x480): a camera on its side is processed as finely as upright."""
 
 
+def processing_shape(height: int, width: int, longest: int = PROCESSING_WIDTH) -> tuple[int, int]:
+    """``(height, width)`` with the longer side ``longest``, the aspect kept.
+
+    >>> processing_shape(480, 848), processing_shape(1280, 720)
+    ((362, 640), (640, 360))
+    """
+    if height > width:
+        return longest, max(int(round(longest * width / height)), 2)
+    return max(int(round(longest * height / width)), 2), longest
+
+
 def whole_frame_geometry(width: int, height: int, proc_width: int | None = None, proc_height: int | None = None) -> FrameGeometry:
     """The whole frame, resized to ``proc_width`` with its aspect kept (or to
     ``proc_height``); neither given, its longer side to :data:`PROCESSING_WIDTH`.
@@ -483,10 +495,7 @@ def whole_frame_geometry(width: int, height: int, proc_width: int | None = None,
     (640, 360)
     """
     if proc_width is None and proc_height is None:
-        if height > width:
-            proc_height = PROCESSING_WIDTH
-        else:
-            proc_width = PROCESSING_WIDTH
+        proc_height, proc_width = processing_shape(height, width)
     if proc_height is None:
         proc_height = max(int(round(proc_width * height / width)), 2)
     if proc_width is None:
