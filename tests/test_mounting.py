@@ -336,6 +336,7 @@ def test_synth_label_info_of_a_camera_on_its_side(tmp_path, capsys):
     assert main(["info", str(data), "--camera", "d435"]) == 0
     text = capsys.readouterr().out
     assert "turned by 270 deg, this frame shows the ground" in text and "--mounted-roll 270" in text
+    assert "ground found as taken" in text and "seen from the height the frame turned shows" in text  # (the range: the true ground's)
     assert main(["info", str(data)]) == 0
     assert "mounted on its left side (rolled 270 deg)" in capsys.readouterr().out
     with pytest.raises(SystemExit):

@@ -106,19 +106,23 @@ def first_frame_lines(name: str, rgb: np.ndarray, depth_mm: np.ndarray, choice: 
     except FrameError as exc:
         return lines + band_note(valid, camera, choice.geometry) + [f"  cannot be labelled: {exc}"], False
     pose = result.camera_pose
-    turned, turn = _turned_hint(rgb, depth_mm, choice, result)
+    turned, turn, turned_pose = _turned_hint(rgb, depth_mm, choice, result)
     lines += band_note(valid, turned_camera(camera, turn) if turn else camera, choice.geometry)  # (the ground's side as it looks mounted)
     if result.status != "ok" or "height_m" not in pose:
-        return lines + [f"  no ground found: {result.message or result.status}"] + turned, True
+        return lines + [f"  no ground found{' as taken' if turn else ''}: {result.message or result.status}"] + turned, True
     pitch, roll = (round(pose.get(k, float("nan")), 1) + 0.0 for k in ("pitch_deg", "roll_deg"))  # (no "-0.0")
     n = len(result.anomalies)
-    lines.append(f"  ground found ({result.ground_method}): the camera {pose['height_m']:.2f} m above it, pitched {pitch:.1f} deg, "
-                 f"rolled {roll:.1f} deg; {100 * float((result.label == 1).mean()):.0f} % drivable, {n} {'anomaly' if n == 1 else 'anomalies'}")
+    lines.append(f"  ground found{' as taken' if turn else ''} ({result.ground_method}): the camera {pose['height_m']:.2f} m above it, "
+                 f"pitched {pitch:.1f} deg, rolled {roll:.1f} deg; {100 * float((result.label == 1).mean()):.0f} % drivable, "
+                 f"{n} {'anomaly' if n == 1 else 'anomalies'}" + ("; the frame turned shows the ground better (the warning below)" if turn else ""))
+    if turn:  # (the ground the frame shows turned is the one the camera stands above: its height sets the range and the checks)
+        pose = turned_pose
     params = params_for_mode("default")
     reach = float("inf") if not params.range_limit else camera.noise.height_range_mm(params.anomaly_height_mm / HEIGHT_NOISE_SIGMAS, 1000 * pose["height_m"], camera)
     reach = min(reach, camera.noise.max_range_mm(RANGE_ERROR_FACTOR * params.anomaly_height_mm, camera), camera.max_depth_mm)
     lines.append(f"  ground trusted out to {reach / 1000:.1f} m: its depth noise there still tells a {params.anomaly_height_mm / 10:g} cm "
-                 f"anomaly from the ground, seen from this height (the camera's depth reaches {camera.max_depth_mm / 1000:g} m)")
+                 f"anomaly from the ground, seen from {'the height the frame turned shows' if turn else 'this height'} "
+                 f"(the camera's depth reaches {camera.max_depth_mm / 1000:g} m)")
     if not turn:  # (a ground the frame shows better turned is not the one to measure the depth's noise on)
         lines += _noise_lines(result, camera, choice.geometry)
     if pose["height_m"] > HIGHEST_MOUNT_M:
@@ -221,11 +225,12 @@ def band_note(valid: np.ndarray, camera: CameraModel, geometry: FrameGeometry) -
             f"(its invalid bands): those pixels are labelled unknown. To leave them out, give --crop {' '.join(map(str, crop))}"]
 
 
-def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> tuple[list[str], int]:
+def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, result) -> tuple[list[str], int, dict]:
     """A warning where the first frame turned (by 180 deg or a quarter) shows its
     ground and as taken far less (:func:`~drivable.orientation.judge_frame`): the
     camera may be mounted another way than taken, as ``label`` judges on five
-    frames; and that turn (0: none)."""
+    frames; that turn (0: none); and the camera's pose above the ground the turned
+    frame shows (empty for none)."""
     from .orientation import judge_frame, orientation_flag, turn_words, turned_camera
     from .sslg import generate_label, params_for_mode
 
@@ -234,11 +239,15 @@ def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, re
                                                                           choice.geometry), choice.camera)
     turn = judgement.only
     if not turn:
-        return [], 0
+        return [], 0, {}
     other, roll = judgement.results[turn], (choice.camera.mounted_roll + turn) % 360
     pose = other.camera_pose
     flag = orientation_flag(roll)
+    as_taken = f"{100 * judgement.shares[0]:.0f} %"
+    if judgement.shares[0] == 0 and result.ok and np.any(result.label == 1):  # (a ground found, but rolled as no camera mounted so stands)
+        off = (result.camera_pose.get("roll_deg", 0.0) - choice.camera.mounted_roll + 180.0) % 360.0 - 180.0
+        as_taken += f", its ground rolled {abs(off):.0f} deg: a wall, or a camera mounted another way"
     return [f"  warning: turned by {turn} deg, this frame shows the ground: the camera {pose['height_m']:.2f} m above it, "
             f"pitched {pose['pitch_deg']:.1f} deg, {100 * judgement.shares[turn]:.0f} % drivable (as taken: "
-            f"{100 * judgement.shares[0]:.0f} %). If the camera is mounted {turn_words(roll)}, label with {flag}; label finds it "
-            f"where most of five frames show this and nothing (no flag, no mounted_roll in its camera file) says how the camera is mounted"], turn
+            f"{as_taken}). If the camera is mounted {turn_words(roll)}, label with {flag}; label finds it "
+            f"where most of five frames show this and nothing (no flag, no mounted_roll in its camera file) says how the camera is mounted"], turn, pose
