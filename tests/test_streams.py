@@ -114,7 +114,7 @@ def test_label_reads_a_bag_directly_with_the_labels_of_extracting_first(tmp_path
 
 
 def test_predict_reads_a_bag_directly_with_the_labels_of_extracting_first(tmp_path):
-    torch = pytest.importorskip("torch")  # noqa: F841
+    pytest.importorskip("torch")
     from drivable.nets.config import DataConfig, TrainConfig
     from drivable.nets.train import train
     from drivable.synth import generate_dataset

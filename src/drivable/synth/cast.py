@@ -159,7 +159,7 @@ def _cast_side(side: Side, sign: float, h: float, d: np.ndarray, gx: np.ndarray,
     """What bounds the walkway on one side: grass, a kerb with lower road, a wall
     (with door frames), a railing, a hedge or a row of bushes (``travel``: how far
     the camera has driven along them, for what repeats along them)."""
-    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    dy, dz = d[..., 1], d[..., 2]
     beyond = (np.float32(sign) * gx > side.distance) & (buf.surface == GROUND)
     if side.kind == "grass":
         buf.surface[beyond] = GRASS
