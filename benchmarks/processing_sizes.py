@@ -93,6 +93,8 @@ def main() -> None:
         ap.error("--scales are shares of the processing size, in (0, 1]")
     init_worker()  # (as drivable label runs: one OpenCV thread)
     refs = list_frames(args.data or example_data_dir())
+    if any(r.label is None or r.depth is None for r in refs):
+        ap.error(f"{args.data}: every frame needs its depth and a hand label in label/")
     real = [(r.name, read_rgb(r.rgb), read_depth(r.depth), read_label(r.label)) for r in refs]
     rows = [("GMRPD's five real frames (hand labels)", score(real, D415, GMRPD_GEOMETRY, args.scales, args.repeats))]
     with tempfile.TemporaryDirectory() as tmp:
