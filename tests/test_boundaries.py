@@ -120,6 +120,29 @@ def test_an_anomaly_is_dropped_with_a_boundary_only_when_it_lines_it():
     assert kept[35:50, 62:70].all()  # (one pixel of it is not)
 
 
+def test_an_object_in_front_of_a_wall_is_no_part_of_it():
+    """A box standing in front of a wall, the wall seen around its top and sides (as
+    at a coarse processing size, where no pixel without depth parts them), stays an
+    anomaly where the depth says the wall is behind it; the strip at the wall's foot,
+    at the wall's own depth, still goes with the wall."""
+    from drivable.sslg.boundaries import DEPTH_STEP, drop_boundary_anomalies
+
+    wall_d, box_d = 20.0, 20.0 / (1 - 2 * DEPTH_STEP)  # (the box nearer by twice the step)
+    boundary = np.zeros((60, 80), bool)
+    boundary[:30, :] = True
+    anomaly = np.zeros_like(boundary)
+    anomaly[10:35, 30:45] = True  # the box, rising in front of the wall
+    anomaly[30:33, 0:20] = True  # the strip along the wall's foot
+    boundary &= ~anomaly
+    disparity = np.full(boundary.shape, wall_d, np.float32)
+    disparity[10:35, 30:45] = box_d
+    disparity[40:, :] = 25.0  # (the ground before them)
+    without = drop_boundary_anomalies(anomaly, boundary)
+    kept = drop_boundary_anomalies(anomaly, boundary, disparity)
+    assert not without[10:35, 30:45].any()  # (by the image alone, a third of its outline is wall)
+    assert kept[10:35, 30:45].all() and not kept[30:33, 0:20].any()
+
+
 def test_a_rail_one_pixel_thin_stays_one_structure_on_the_grid():
     from drivable.sslg.boundaries import _pooled
 

@@ -327,21 +327,58 @@ def _component_masks(comp: np.ndarray, stats: np.ndarray, keep: np.ndarray) -> n
     return out
 
 
-def drop_boundary_anomalies(anomaly: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+def drop_boundary_anomalies(anomaly: np.ndarray, boundary: np.ndarray, disparity: np.ndarray | None = None) -> np.ndarray:
     """The anomaly mask without its 8-connected components that belong to a
     boundary: at least ``MIN_BOUNDARY_CONTACT`` of the pixels around them are
     boundary (the foot of a wall, a strip along a hedge).  An object that a
-    boundary's corner merely touches stays."""
+    boundary's corner merely touches stays.  With ``disparity``, a boundary pixel
+    clearly behind the component (its disparity under the component's median by
+    more than ``DEPTH_STEP``) does not count: an object standing in front of a wall
+    or a hedge, with the wall seen around it, is no part of the wall (at a
+    coarser processing size than 640x480 the two often touch in the image).
+
+    Examples
+    --------
+    A box at disparity 30 in front of a wall at 20 that is seen all around it:
+
+    >>> wall = np.zeros((40, 40), bool); wall[:30, :] = True; box = np.zeros_like(wall); box[10:30, 15:25] = True
+    >>> wall &= ~box; d = np.where(box, 30.0, 20.0).astype(np.float32)
+    >>> bool(drop_boundary_anomalies(box, wall).any()), bool(drop_boundary_anomalies(box, wall, d)[box].all())
+    (False, True)
+    """
     anomaly = check_mask(anomaly, "anomaly")
     if not boundary.any() or not anomaly.any():
         return anomaly
     roi = bounding_slices(anomaly, margin=1)  # (anomalies are small: work around them only)
     a = anomaly[roi]
     n, comp = cv2.connectedComponents(a.view(np.uint8), connectivity=8)
-    on_boundary, around = touching_counts(comp, n, boundary[roi], np.ones(a.shape, bool))
+    lining = boundary[roi]
+    if disparity is not None:
+        d = check_map(disparity, "disparity", anomaly.shape)[roi]
+        ring = cv2.dilate(comp.astype(np.uint16 if n < 65536 else np.float32), np.ones((3, 3), np.uint8)).astype(np.intp)
+        with np.errstate(invalid="ignore"):  # (NaN: no depth, not behind)
+            behind = d < (1.0 - DEPTH_STEP) * _component_medians(comp, n, d)[ring]
+        lining = lining & ~behind
+    on_boundary, around = touching_counts(comp, n, lining, np.ones(a.shape, bool))
     belongs = on_boundary >= MIN_BOUNDARY_CONTACT * np.maximum(around, 1)
     stays = ~belongs
     stays[0] = False  # (what is not an anomaly)
     out = anomaly.copy()
     out[roi] = label_lookup(stays, comp)
+    return out
+
+
+def _component_medians(comp: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
+    """The median of the finite ``values`` of each labelled component (index 0 and
+    a component without any: NaN)."""
+    inside = (comp > 0) & np.isfinite(values)
+    labels, v = comp[inside], values[inside].astype(np.float64)
+    order = np.lexsort((v, labels))
+    labels, v = labels[order], v[order]
+    counts = np.bincount(labels, minlength=n)
+    starts = np.cumsum(counts) - counts
+    out = np.full(n, np.nan)
+    has = counts > 0
+    lo, hi = starts[has] + (counts[has] - 1) // 2, starts[has] + counts[has] // 2
+    out[has] = (v[lo] + v[hi]) / 2
     return out

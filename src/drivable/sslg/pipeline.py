@@ -324,7 +324,7 @@ def _fusion(result: SSLGResult, params: SSLGParams) -> np.ndarray:
         seed=params.anomaly_seed,
     )
     if result.boundary is not None:
-        kept = drop_boundary_anomalies(anomaly, result.boundary)
+        kept = drop_boundary_anomalies(anomaly, result.boundary, result.frame.disparity)
         _unmark(result, anomaly & ~kept)
         anomaly = kept
     return anomaly
