@@ -352,15 +352,19 @@ def drop_boundary_anomalies(anomaly: np.ndarray, boundary: np.ndarray, disparity
     roi = bounding_slices(anomaly, margin=1)  # (anomalies are small: work around them only)
     a = anomaly[roi]
     n, comp = cv2.connectedComponents(a.view(np.uint8), connectivity=8)
-    lining = boundary[roi]
-    if disparity is not None:
-        d = check_map(disparity, "disparity", anomaly.shape)[roi]
-        ring = cv2.dilate(comp.astype(np.uint16 if n < 65536 else np.float32), np.ones((3, 3), np.uint8)).astype(np.intp)
-        with np.errstate(invalid="ignore"):  # (NaN: no depth, not behind)
-            behind = d < (1.0 - DEPTH_STEP) * _component_medians(comp, n, d)[ring]
-        lining = lining & ~behind
-    on_boundary, around = touching_counts(comp, n, lining, np.ones(a.shape, bool))
+    lining, everything = boundary[roi], np.ones(a.shape, bool)
+    on_boundary, around = touching_counts(comp, n, lining, everything)
     belongs = on_boundary >= MIN_BOUNDARY_CONTACT * np.maximum(around, 1)
+    belongs[0] = False
+    if disparity is not None and belongs.any():  # (the depth can only keep more: asked only where the image drops some)
+        box = bounding_slices(label_lookup(belongs, comp), margin=2)  # (their rings and the rings' neighbours)
+        c, d = comp[box], check_map(disparity, "disparity", anomaly.shape)[roi][box]
+        medians = _component_medians(np.where(belongs[c], c, 0), n, d)
+        ring = cv2.dilate(c.astype(np.uint16 if n < 65536 else np.float32), np.ones((3, 3), np.uint8)).astype(np.intp)
+        with np.errstate(invalid="ignore"):  # (NaN: no depth, or not a ring of theirs: not behind)
+            behind = d < (1.0 - DEPTH_STEP) * medians[ring]
+        in_front, _ = touching_counts(c, n, lining[box] & ~behind, everything[box])
+        belongs &= in_front >= MIN_BOUNDARY_CONTACT * np.maximum(around, 1)
     stays = ~belongs
     stays[0] = False  # (what is not an anomaly)
     out = anomaly.copy()
