@@ -231,7 +231,7 @@ def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, re
     camera may be mounted another way than taken, as ``label`` judges on five
     frames; that turn (0: none); and the camera's pose above the ground the turned
     frame shows (empty for none)."""
-    from .orientation import judge_frame, orientation_flag, turn_words, turned_camera
+    from .orientation import judge_frame, orientation_flag, roll_off_mounting, turn_words, turned_camera
     from .sslg import generate_label, params_for_mode
 
     params = params_for_mode("default")
@@ -245,8 +245,7 @@ def _turned_hint(rgb: np.ndarray, depth_mm: np.ndarray, choice: CameraChoice, re
     flag = orientation_flag(roll)
     as_taken = f"{100 * judgement.shares[0]:.0f} %"
     if judgement.shares[0] == 0 and result.ok and np.any(result.label == 1):  # (a ground found, but rolled as no camera mounted so stands)
-        off = (result.camera_pose.get("roll_deg", 0.0) - choice.camera.mounted_roll + 180.0) % 360.0 - 180.0
-        as_taken += f", its ground rolled {abs(off):.0f} deg: a wall, or a camera mounted another way"
+        as_taken += f", its ground rolled {abs(roll_off_mounting(result.camera_pose, choice.camera)):.0f} deg: a wall, or a camera mounted another way"
     return [f"  warning: turned by {turn} deg, this frame shows the ground: the camera {pose['height_m']:.2f} m above it, "
             f"pitched {pose['pitch_deg']:.1f} deg, {100 * judgement.shares[turn]:.0f} % drivable (as taken: "
             f"{as_taken}). If the camera is mounted {turn_words(roll)}, label with {flag}; label finds it "

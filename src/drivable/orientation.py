@@ -34,7 +34,7 @@ import numpy as np
 
 from .geometry import CameraModel, FrameError, FrameGeometry
 
-__all__ = ["OrientationVote", "FrameJudgement", "judge_frame", "judge_orientation", "ground_share", "turned_camera",
+__all__ = ["OrientationVote", "FrameJudgement", "judge_frame", "judge_orientation", "ground_share", "roll_off_mounting", "turned_camera",
            "TURNED_MIN_SHARE", "DOMINANCE", "TURNED_MAJORITY", "LIVE_JUDGED_FRAMES", "NO_GROUND_SHARE", "TURNS", "turn_words", "orientation_flag"]
 
 TURNED_MIN_SHARE = 0.05
@@ -88,6 +88,17 @@ def orientation_flag(roll: int) -> str:
     return {0: "--upright", 180: "--upside-down"}.get(roll % 360, f"--mounted-roll {roll % 360}")
 
 
+def roll_off_mounting(pose: dict, camera: CameraModel) -> float:
+    """How far (degrees, -180..180) the camera's roll above the ground found
+    (``pose["roll_deg"]``) lies from the roll it is taken as mounted with.
+
+    >>> from drivable.geometry import D415
+    >>> roll_off_mounting({"roll_deg": -85.0}, D415), roll_off_mounting({"roll_deg": -85.0}, turned_camera(D415, 270))
+    (-85.0, 5.0)
+    """
+    return (pose.get("roll_deg", 0.0) - camera.mounted_roll + 180.0) % 360.0 - 180.0
+
+
 def ground_share(result, camera: CameraModel) -> float:
     """The share of the frame labelled drivable, where the ground was found and the
     camera's roll above it agrees with the way it was taken as mounted (within 45
@@ -102,8 +113,7 @@ def ground_share(result, camera: CameraModel) -> float:
         share = float(np.count_nonzero(result.label == 1)) / result.label.size if ok else 0.0
     if not ok:
         return 0.0
-    off = (pose.get("roll_deg", 0.0) - camera.mounted_roll + 180.0) % 360.0 - 180.0
-    if abs(off) > 45.0:  # (the ground found says the camera is mounted another way than taken)
+    if abs(roll_off_mounting(pose, camera)) > 45.0:  # (the ground found says the camera is mounted another way than taken)
         return 0.0
     return share
 
