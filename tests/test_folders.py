@@ -186,7 +186,7 @@ def test_info_says_how_a_folder_is_read_and_what_its_first_frame_shows(tmp_path,
     _tum_folder(data, [T0, T0 + 0.5], [T0 + 0.011], rgb, depth_mm)
     assert main(["info", str(data)]) == 0
     out = capsys.readouterr().out
-    assert "colour in rgb/ (2 PNG), depth in depth/; paired by time" in out
+    assert "colour in rgb/ (2 PNG), depth in depth/ (1 PNG); paired by time" in out
     assert f"frames: 2, 1 with depth; without: 1, the first {T0 + 0.5:.6f}.png: no depth image within 20 ms" in out
     assert "camera: tum-rgbd" in out and "depth unit 0.2 mm" in out
     assert f"the camera {POSE.height_m:.2f} m above it, pitched {POSE.pitch_deg:.1f} deg" in out
@@ -277,6 +277,59 @@ def test_a_depth_image_of_another_format_is_named_as_not_read(tmp_path, capsys):
     rgb, depth_mm = _scene()
     write_png(tmp_path / "data" / "rgb" / "f.png", rgb, rgb=True)
     (tmp_path / "data" / "depth_u16").mkdir()
-    assert cv2.imwrite(str(tmp_path / "data" / "depth_u16" / "f.tiff"), depth_mm.astype(np.float32) / 1000)
+    (tmp_path / "data" / "depth_u16" / "f.raw").write_bytes(depth_mm.tobytes())
     assert main(["label", str(tmp_path / "data"), "--out", str(tmp_path / "out"), "--quiet"]) == 1
-    assert "no matching depth image depth_u16/f.png (depth_u16/f.tiff is not read" in capsys.readouterr().err
+    assert "no matching depth image depth_u16/f.png (depth_u16/f.raw is not read" in capsys.readouterr().err
+
+
+def test_depth_as_tiff_or_numpy_arrays_in_metres_or_millimetres_labels_as_its_png(tmp_path, capsys):
+    """A simulator's or the ZED SDK's float depth (metres, millimetres), a 16-bit TIFF
+    and integer arrays: the same labels as the 16-bit PNG of the same depth."""
+    rgb, depth_mm = _scene()
+    metres = np.where(depth_mm > 0, depth_mm / 1000.0, np.nan).astype(np.float32)
+    writers = {
+        "png": lambda p: write_png(p.with_suffix(".png"), depth_mm),
+        "float-metres-npy": lambda p: np.save(p.with_suffix(".npy"), metres),
+        "float-mm-tiff": lambda p: cv2.imwrite(str(p.with_suffix(".tiff")), np.where(depth_mm > 0, depth_mm, -1).astype(np.float32)),
+        "float64-metres-npy": lambda p: np.save(p.with_suffix(".npy"), np.nan_to_num(metres, nan=np.inf).astype(np.float64)),
+        "u16-tiff": lambda p: cv2.imwrite(str(p.with_suffix(".tif")), depth_mm),
+        "int32-npy": lambda p: np.save(p.with_suffix(".npy"), depth_mm.astype(np.int32)),
+    }
+    labels = {}
+    for kind, write in writers.items():
+        data = tmp_path / kind
+        write_png(data / "rgb" / "f.png", rgb, rgb=True)
+        (data / "depth").mkdir()
+        write(data / "depth" / "f")
+        assert main(["label", str(data), "--out", str(tmp_path / f"out-{kind}"), "--camera", "kinect", "--quiet"]) == 0, kind
+        labels[kind] = read_label(tmp_path / f"out-{kind}" / "label" / "f.png")
+    assert (labels["png"] == 2).sum() > 0
+    for kind, label in labels.items():
+        assert np.array_equal(label, labels["png"]), kind
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "float-metres-npy"), "--camera", "kinect"]) == 0
+    assert "depth in depth/ (1 NPY, the first float, metres)" in capsys.readouterr().out
+    assert main(["info", str(tmp_path / "float-mm-tiff"), "--camera", "kinect"]) == 0
+    assert "(1 TIFF, the first float, millimetres)" in capsys.readouterr().out
+
+
+def test_depth_arrays_that_are_no_depth_are_named_and_never_unpickled(tmp_path, capsys):
+    rgb, depth_mm = _scene()
+    bad = {
+        "objects": np.array([{"depth": 1}], dtype=object),  # (np.save pickles it; reading must not unpickle it)
+        "colour": np.zeros(depth_mm.shape + (3,), np.float32),
+        "negative": depth_mm.astype(np.int32) - 100,
+    }
+    data = tmp_path / "data"
+    for name, array in bad.items():
+        write_png(data / "rgb" / f"{name}.png", rgb, rgb=True)
+        (data / "depth").mkdir(exist_ok=True)
+        np.save(data / "depth" / f"{name}.npy", array, allow_pickle=True)
+    (data / "depth" / "truncated.npy").write_bytes((data / "depth" / "negative.npy").read_bytes()[:200])
+    write_png(data / "rgb" / "truncated.png", rgb, rgb=True)
+    assert main(["label", str(data), "--out", str(tmp_path / "out"), "--camera", "kinect", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "objects.npy: not a NumPy array of numbers (it holds Python objects, which are not read)" in err
+    assert "colour.npy: depth must be single-channel, got shape" in err
+    assert "negative.npy: int32 depth from -100 to" in err and "does not fit 16 bits" in err
+    assert "truncated.npy: unreadable" in err

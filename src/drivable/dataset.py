@@ -9,7 +9,10 @@ are: colour in ``color/`` or ``colour/`` as well, PNG or JPEG; depth in
 ``depth/`` (TUM RGB-D, Open3D's and librealsense's recorders) where there is no
 ``depth_u16/``; and where colour and depth are named by their times
 (TUM RGB-D's ``1305031102.175304.png``, or nanoseconds) rather than by a shared
-name, they are paired by time (:func:`pair_by_time`).
+name, they are paired by time (:func:`pair_by_time`).  Depth may also be a TIFF or
+a NumPy ``.npy`` array: 16-bit integers in the camera's units as in a PNG, or
+floating point in metres or millimetres (simulators', the ZED SDK's and depth
+networks' outputs; :func:`float_depth_mm`).
 """
 
 from __future__ import annotations
@@ -49,10 +52,21 @@ __all__ = [
     "TEMPORARY_GLOB",
     "frame_stem",
     "jsonable",
+    "DEPTH_SUFFIXES",
+    "float_depth_mm",
+    "depth_encoding",
 ]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-"""Colour images' extensions (depth and labels are PNG only: JPEG would blur them)."""
+"""Colour images' extensions (labels are PNG only, and depth never JPEG: it would blur them)."""
+DEPTH_SUFFIXES = (".png", ".tif", ".tiff", ".npy")
+"""Depth images' extensions: PNG (16-bit), TIFF (16-bit or 32-bit float), NumPy arrays
+(read without unpickling: data, never code)."""
+FLOAT_METRES_UP_TO = 50.0
+"""Floating-point depth whose median measured value is at most this is in metres, above
+it in millimetres: no depth camera measures a scene at a median of 50 m, and 50 mm is
+inside every one's minimum range (a ROS ``32FC1`` image, a simulator's or a depth
+network's output are metres; the ZED SDK's default unit is the millimetre)."""
 COLOUR_FOLDERS = ("rgb", "color", "colour")
 """Where a folder's colour images are looked for, in this order (GMRPD and TUM RGB-D: ``rgb/``;
 Open3D's and librealsense's recorders: ``color/``)."""
@@ -106,15 +120,18 @@ def require_depth(ref: FrameRef) -> Path:
 
 
 def frame_stem(name: str) -> str:
-    """A frame's name without its image extension (only ``.png``, ``.jpg`` and
-    ``.jpeg`` are extensions: ``cam.v2`` stays ``cam.v2``).
+    """A frame's name without its image extension (only those of
+    :data:`IMAGE_SUFFIXES` and :data:`DEPTH_SUFFIXES` are extensions: ``cam.v2``
+    stays ``cam.v2``).
 
     Examples
     --------
     >>> frame_stem("cam.v2.png"), frame_stem("cam.v2"), frame_stem("0001.PNG"), frame_stem("1305031102.175304.jpg")
     ('cam.v2', 'cam.v2', '0001', '1305031102.175304')
+    >>> frame_stem("0001.npy"), frame_stem("0001.tiff")
+    ('0001', '0001')
     """
-    for suffix in IMAGE_SUFFIXES:
+    for suffix in IMAGE_SUFFIXES + DEPTH_SUFFIXES:
         if name.lower().endswith(suffix):
             return name[: -len(suffix)]
     return name
@@ -185,7 +202,7 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
     if not colours:
         raise DatasetError(f"{colour_dir}: no PNG images (nor JPEG)")
     depth_dir = _first_folder(root, DEPTH_FOLDERS)
-    depths = _images(depth_dir)
+    depths = _images(depth_dir, DEPTH_SUFFIXES)
     labels = _images(root / "label") if (root / "label").is_dir() else {}
     stems = list(colours)
     if split is not None:
@@ -200,8 +217,9 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
                 normalised = " (depth_u8/ holds GMRPD's depth scaled frame by frame to 0-255, not distances: the label generator needs "\
                     "the metric depth_u16/)" if (root / "depth_u8").is_dir() else ""
                 return f"no matching depth image (no {' or '.join(f + '/' for f in DEPTH_FOLDERS)} folder beside {colour_dir.name}/){normalised}"
-            other = sorted(q.name for q in depth_dir.glob(f"{glob.escape(stem)}.*") if q.suffix.lower() != ".png")
-            not_read = f" ({depth_dir.name}/{other[0]} is not read: depth is read from 16-bit PNGs)" if other else ""
+            other = sorted(q.name for q in depth_dir.glob(f"{glob.escape(stem)}.*") if q.suffix.lower() not in DEPTH_SUFFIXES)
+            not_read = (f" ({depth_dir.name}/{other[0]} is not read: depth is read from 16-bit PNGs, TIFFs and .npy arrays)"
+                        if other else "")
             return f"no matching depth image {depth_dir.name}/{stem}.png{not_read}"
 
         return [FrameRef(f"{s}.png", colours[s], depths.get(s), labels.get(s), unpaired="" if s in depths else why(s)) for s in stems]
@@ -305,7 +323,7 @@ def image_size(path: str | Path) -> tuple[int, int]:
         head = fh.read(24)
     if head[:8] == PNG_SIGNATURE and len(head) == 24:
         return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-    image = _imread(path)
+    image = _load_npy(path, mmap_mode="r") if path.suffix.lower() == ".npy" else _imread(path)
     return image.shape[1], image.shape[0]
 
 
@@ -343,18 +361,80 @@ def as_colour(image: np.ndarray) -> np.ndarray:
 
 
 def read_depth(path: str | Path) -> np.ndarray:
-    """A depth image as HxW uint16 millimetres (0 = no measurement)."""
+    """A depth image as HxW uint16, in the camera's units (millimetres unless its
+    ``depth_scale_mm`` says otherwise; 0 = no measurement): a 16-bit PNG or TIFF,
+    or a ``.npy`` array of integers; floating-point depth (a
+    32-bit TIFF, a float ``.npy``) is converted to millimetres
+    (:func:`float_depth_mm`), and is then in the units of a camera whose
+    ``depth_scale_mm`` is 1."""
     path = Path(path)
-    image = _imread(path)
+    image = _load_npy(path) if path.suffix.lower() == ".npy" else _imread(path)
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[..., 0]
     if image.ndim != 2:
         raise DatasetError(f"{path}: depth must be single-channel, got shape {image.shape}")
     if image.dtype == np.uint8:
         raise DatasetError(
             f"{path}: depth is 8-bit; expected 16-bit millimetres (depth_u16/, not the normalised depth_u8/)"
         )
+    if image.dtype.kind == "f":
+        return float_depth_mm(image)
+    if image.dtype.kind in "iu" and image.dtype != np.uint16 and image.size:  # (an array of 32- or 64-bit integers)
+        lo, hi = int(image.min()), int(image.max())
+        if lo < 0 or hi > np.iinfo(np.uint16).max:
+            raise DatasetError(f"{path}: {image.dtype} depth from {lo} to {hi} does not fit 16 bits (0-65535 in the camera's units)")
+        return image.astype(np.uint16)
     if image.dtype != np.uint16:
-        raise DatasetError(f"{path}: depth must be uint16 millimetres, got {image.dtype}")
-    return image
+        raise DatasetError(f"{path}: depth must be uint16 (millimetres, or the camera's units) or floating-point metres or "
+                           f"millimetres, got {image.dtype}")
+    return np.ascontiguousarray(image)
+
+
+def depth_encoding(path: str | Path) -> str:
+    """How a depth file stores its depth, in words (``16-bit``, ``float, metres``,
+    ``float, millimetres``), as :func:`read_depth` reads it."""
+    path = Path(path)
+    image = _load_npy(path, mmap_mode="r") if path.suffix.lower() == ".npy" else _imread(path)
+    if image.dtype.kind != "f":
+        return f"{8 * image.dtype.itemsize}-bit"
+    measured = image[np.isfinite(image) & (image > 0)]
+    if measured.size == 0:
+        return "float, nothing measured"
+    return "float, " + ("metres" if float(np.median(measured)) <= FLOAT_METRES_UP_TO else "millimetres")
+
+
+def _load_npy(path: Path, mmap_mode: str | None = None) -> np.ndarray:
+    """A ``.npy`` file's array, read as data (``allow_pickle=False``: an array of
+    Python objects is refused, never unpickled)."""
+    if not path.is_file():
+        raise DatasetError(f"{path}: file not found")
+    try:
+        return np.load(path, mmap_mode=mmap_mode, allow_pickle=False)
+    except ValueError as exc:
+        if "allow_pickle" in str(exc):
+            raise DatasetError(f"{path}: not a NumPy array of numbers (it holds Python objects, which are not read)") from None
+        raise DatasetError(f"{path}: unreadable .npy file ({exc})") from None
+    except (OSError, EOFError) as exc:
+        raise DatasetError(f"{path}: unreadable or truncated .npy file ({exc})") from None
+
+
+def float_depth_mm(depth: np.ndarray) -> np.ndarray:
+    """Floating-point depth as uint16 millimetres: in metres where its median measured
+    value is at most :data:`FLOAT_METRES_UP_TO`, else in millimetres; NaN, infinite,
+    zero, negative and beyond 65535 mm are no measurement (0).
+
+    >>> float_depth_mm(np.array([[0.5, np.nan, 2.25, -1.0]], np.float32)).tolist()
+    [[500, 0, 2250, 0]]
+    >>> float_depth_mm(np.array([[500.4, 0.0, 70000.0]], np.float32)).tolist()
+    [[500, 0, 0]]
+    """
+    measured = np.isfinite(depth) & (depth > 0)
+    if not measured.any():  # (a frame without depth: the label generator names it, as it does a PNG of zeros)
+        return np.zeros(depth.shape, np.uint16)
+    scale = 1000.0 if float(np.median(depth[measured])) <= FLOAT_METRES_UP_TO else 1.0
+    mm = np.rint(np.where(measured, depth, 0) * np.float32(scale))
+    mm[mm > np.iinfo(np.uint16).max] = 0
+    return mm.astype(np.uint16)
 
 
 def read_label(path: str | Path, ignore_index: int | None = None) -> np.ndarray:

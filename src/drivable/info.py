@@ -15,7 +15,7 @@ from collections import Counter
 import numpy as np
 
 from .cameras import CameraChoice
-from .dataset import FrameRef
+from .dataset import DatasetError, FrameRef, depth_encoding
 from .geometry import CameraModel, FrameGeometry
 from .noise import NoiseMeasurement, ground_noise, noise_unknown
 
@@ -34,7 +34,15 @@ def folder_lines(root, refs: list[FrameRef]) -> list[str]:
     colours = Counter(r.rgb.suffix.lower().lstrip(".").upper() for r in refs)
     kinds = ", ".join(f"{n} {k}" for k, n in sorted(colours.items()))
     paired = [r for r in refs if r.depth is not None]
-    depth_dir = paired[0].depth.parent.name + "/" if paired else "none"
+    depth_dir = "none"
+    if paired:
+        depths = Counter(r.depth.suffix.lower().lstrip(".").upper() for r in paired)
+        try:  # (a PNG of depth is 16-bit, or its frame is named when read)
+            encoding = depth_encoding(paired[0].depth) if set(depths) != {"PNG"} else ""
+        except DatasetError:
+            encoding = "unreadable"
+        depth_dir = (f"{paired[0].depth.parent.name}/ ({', '.join(f'{n} {k}' for k, n in sorted(depths.items()))}"
+                     + (f", the first {encoding}" if encoding else "") + ")")
     by_time = any(r.stamp_ns is not None for r in refs)
     lines = [f"folder {root}: colour in {refs[0].rgb.parent.name}/ ({kinds}), depth in {depth_dir}; "
              + ("paired by time (the names are times), within 20 ms" if by_time else "paired by name")]

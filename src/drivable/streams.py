@@ -9,7 +9,8 @@ cameras' ``camera_info`` and the transform between their frames in
 ``/tf_static`` (:mod:`~drivable.registration`).  Colour and depth are paired by the
 nearest header stamp within a tolerance; what finds no partner is counted.
 Encodings: ``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``, ``mono8`` colour;
-``16UC1`` / ``mono16`` depth in millimetres, ``32FC1`` in metres;
+``16UC1`` / ``mono16`` depth in millimetres, ``32FC1`` in metres (millimetres
+where its values can only be those: :func:`~drivable.dataset.float_depth_mm`);
 ``sensor_msgs/CompressedImage`` (JPEG, PNG) and image_transport's
 ``compressedDepth`` (PNG of 16-bit millimetres, or of quantised inverse depth
 for ``32FC1``).  Everything is decoded as data: nothing in a bag runs.
@@ -30,7 +31,7 @@ import cv2
 import numpy as np
 
 from .cameras import camera_from_ros
-from .dataset import DatasetError, as_colour
+from .dataset import DatasetError, as_colour, float_depth_mm
 from .geometry import CameraModel
 from .png import decode_image_bytes
 from .registration import (
@@ -163,7 +164,7 @@ def _compressed_depth(data: bytes, fmt: str) -> np.ndarray:
 
 def decode_image(msg, msgtype: str, *, depth: bool) -> np.ndarray:
     """A ROS image message as drivable's arrays: colour HxWx3 uint8 RGB, or depth
-    HxW uint16 millimetres (``32FC1`` metres converted; NaN and non-positive = 0).
+    HxW uint16 millimetres (``32FC1`` converted by :func:`~drivable.dataset.float_depth_mm`; NaN and non-positive = 0).
 
     Raises ``ValueError`` naming what cannot be decoded."""
     if msgtype.endswith("CompressedImage"):
@@ -192,9 +193,8 @@ def decode_image(msg, msgtype: str, *, depth: bool) -> np.ndarray:
 def _as_depth(img: np.ndarray, enc: str) -> np.ndarray:
     if img.ndim != 2:
         raise ValueError(f"depth must be single-channel, got {enc}")
-    if img.dtype == np.float32:  # 32FC1: metres
-        mm = np.nan_to_num(img * 1000.0, nan=0.0, posinf=0.0, neginf=0.0)
-        return np.clip(np.round(mm), 0, 65535).astype(np.uint16)
+    if img.dtype == np.float32:  # 32FC1: metres (or, by its values, millimetres)
+        return float_depth_mm(img)
     if img.dtype != np.uint16:
         raise ValueError(f"depth must be 16-bit millimetres or 32-bit float metres, got {enc}")
     return img
