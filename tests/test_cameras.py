@@ -180,6 +180,24 @@ def test_depth_units_and_a_folder_camera_are_picked_up(tmp_path, capsys):
     assert "camera.yaml" in out
 
 
+def test_a_folder_cameras_lens_distortion_is_named_where_it_moves_the_image(tmp_path, capsys):
+    data = tmp_path / "data"
+    write_frame(data, "f.png", KINECT, CameraPose(0.6, 12.0), (Box(0.0, 2.5, 0.3, 0.3, 0.2),))
+    (data / "camera.yaml").write_text(ROS_YAML)  # (all five coefficients 0: nothing to say)
+    assert main(["label", str(data), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    assert "distortion" not in capsys.readouterr().err
+    (data / "camera.yaml").write_text(ROS_YAML.replace("data: [0.0, 0.0, 0.0, 0.0, 0.0]", "data: [0.12, -0.25, 0.0, 0.0, 0.1]"))
+    assert main(["label", str(data), "--out", str(tmp_path / "out2"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: camera.yaml: plumb_bob lens distortion moves the image border by up to" in err
+    assert "frames in a folder are taken as rectified" in err
+    assert main(["info", str(data)]) == 0
+    assert "plumb_bob lens distortion" in capsys.readouterr().out
+    (data / "camera.yaml").write_text(ROS_YAML.replace("plumb_bob", "equidistant").replace("0.0, 0.0, 0.0, 0.0, 0.0", "0.1, 0.0, 0.0, 0.0"))
+    assert main(["label", str(data), "--out", str(tmp_path / "out3"), "--quiet"]) == 0
+    assert "equidistant lens distortion is not undone" in capsys.readouterr().err
+
+
 def test_frames_that_do_not_fit_the_camera_are_named(tmp_path, capsys):
     data = tmp_path / "data"
     write_frame(data, "small.png", KINECT, CameraPose(0.5, 8.0))

@@ -36,6 +36,9 @@ import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+import cv2
+import numpy as np
+
 from .dataset import DatasetError, write_json
 from .geometry import (D415, PROCESSING_WIDTH, UNKNOWN_SENSOR_NOISE, CameraModel, DepthNoise, FrameGeometry, default_geometry,
                        processing_shape)
@@ -218,6 +221,66 @@ def read_camera_file(path: str | Path) -> tuple[CameraModel, FrameGeometry | Non
     """A camera (and the frame geometry, where the file records one) from a ROS
     ``camera_info`` YAML or a ``camera.json``.  Read as data (YAML ``safe_load``)."""
     path = Path(path)
+    d = _camera_file_fields(path)
+    if _is_camera_info(d):
+        return camera_from_ros(d, str(path)), None
+    if "intrinsic_matrix" in d:
+        return camera_from_open3d(d, str(path)), None
+    return _camera_from_json(d, str(path))
+
+
+def _is_camera_info(d: dict) -> bool:
+    return any(k in d for k in ("camera_matrix", "K", "k", "image_width", "projection_matrix", "distortion_model"))
+
+
+LENS_WARNING_PX = 1.0
+"""A camera file's lens distortion that moves a pixel of the image's border by more
+than this is named: frames in a folder are taken as rectified."""
+
+
+def lens_warning(path: str | Path) -> str:
+    """What a ROS ``camera_info`` file's lens distortion does to its frames, where it
+    moves the image's border by more than :data:`LENS_WARNING_PX` (frames in a
+    folder are taken as rectified, as ``image_proc``'s ``image_rect`` are; a bag's
+    are rectified as read), else ``""``.
+
+    >>> import tempfile, os, json
+    >>> f = os.path.join(tempfile.mkdtemp(), "camera.yaml")
+    >>> info = {"image_width": 640, "image_height": 480, "camera_matrix": {"data": [500, 0, 320, 0, 500, 240, 0, 0, 1]},
+    ...         "distortion_model": "plumb_bob", "distortion_coefficients": {"data": [-0.3, 0.1, 0, 0, 0]}}
+    >>> _ = open(f, "w").write(json.dumps(info)); lens_warning(f).split(", and")[0]
+    'camera.yaml: plumb_bob lens distortion moves the image border by up to 100 px'
+    """
+    path = Path(path)
+    try:
+        d = _camera_file_fields(path)
+    except DatasetError:
+        return ""
+    coeffs = _matrix(d, "distortion_coefficients", "D", "d") if _is_camera_info(d) else None
+    if not coeffs or not any(coeffs):
+        return ""
+    model = str(d.get("distortion_model") or "plumb_bob")
+    rectify = "; rectify them first (ROS image_proc's image_rect; drivable rectifies a bag's frames as it reads them)"
+    if model not in ("plumb_bob", "rational_polynomial"):
+        return f"{path.name}: {model} lens distortion is not undone: frames in a folder are taken as rectified{rectify}"
+    camera = camera_from_ros(d, str(path))
+    w, h = camera.width, camera.height
+    edge = np.concatenate([np.stack([np.linspace(0, w - 1, 64), np.full(64, y)], 1) for y in (0, h - 1)]
+                          + [np.stack([np.full(64, x), np.linspace(0, h - 1, 64)], 1) for x in (0, w - 1)])
+    cx, cy = camera.principal_point
+    k = np.array([[camera.fx, 0, cx], [0, camera.fy_px, cy], [0, 0, 1]], float)
+    n = next((n for n in (5, 8, 12, 14) if n >= len(coeffs)), 14)
+    dist = np.array((list(coeffs) + [0.0] * n)[:n], float)
+    ideal = cv2.undistortPoints(edge.reshape(-1, 1, 2), k, dist, P=k).reshape(-1, 2)
+    moved = float(np.nanmax(np.hypot(*(ideal - edge).T)))
+    if not moved > LENS_WARNING_PX:
+        return ""
+    return (f"{path.name}: {model} lens distortion moves the image border by up to {moved:.0f} px, and frames in a folder are "
+            f"taken as rectified: heights and the ground near the edges are off by it{rectify}")
+
+
+def _camera_file_fields(path: Path) -> dict:
+    """The mapping of fields a camera file holds, read as data."""
     if not path.is_file():
         raise DatasetError(f"{path}: camera file not found")
     text = path.read_text(encoding="utf-8-sig")
@@ -232,11 +295,7 @@ def read_camera_file(path: str | Path) -> tuple[CameraModel, FrameGeometry | Non
         raise DatasetError(f"{path}: unreadable camera file ({exc.__class__.__name__}: {' '.join(str(exc).split())})") from None
     if not isinstance(d, dict):
         raise DatasetError(f"{path}: a camera file holds a mapping of fields, got {type(d).__name__}")
-    if any(k in d for k in ("camera_matrix", "K", "k", "image_width", "projection_matrix", "distortion_model")):
-        return camera_from_ros(d, str(path)), None
-    if "intrinsic_matrix" in d:
-        return camera_from_open3d(d, str(path)), None
-    return _camera_from_json(d, str(path))
+    return d
 
 
 def folder_camera(folder: str | Path) -> tuple[CameraModel, FrameGeometry | None, Path] | None:
@@ -432,17 +491,19 @@ def resolve_camera(
         camera, source = base
     found = folder_camera(data_dir) if data_dir is not None and Path(data_dir).is_dir() else None
     tum = found is not None and found[0] is TUM_RGBD
+    lens = ""
     if found is not None:
         camera, recorded, path = found
         source = f"{path.parent}: a TUM RGB-D folder, 525 px and 5000 depth units a metre" if tum else str(path)
+        lens = "" if tum else lens_warning(path)
     if camera_arg:
         if camera_arg in CAMERAS:
-            camera, recorded, source = CAMERAS[camera_arg], None, f"preset {camera_arg}"
+            camera, recorded, source, lens = CAMERAS[camera_arg], None, f"preset {camera_arg}", ""
         elif not Path(camera_arg).is_file():
             raise DatasetError(f"{camera_arg}: neither a camera file nor a preset ({', '.join(CAMERAS)})")
         else:
             camera, recorded = read_camera_file(camera_arg)
-            source = str(camera_arg)
+            source, lens = str(camera_arg), lens_warning(camera_arg)
         if tum and "depth_scale_mm" not in {k for k, v in (overrides or {}).items() if v is not None}:
             camera = camera_with(camera, depth_scale_mm=TUM_RGBD.depth_scale_mm)  # (the folder's units, whatever the camera)
             source += ", depth in the TUM RGB-D folder's 5000 units a metre"
@@ -469,6 +530,7 @@ def resolve_camera(
         source += f", sized to the frames ({frame_size[0]}x{frame_size[1]})"
     elif overrides:
         source += " with " + ", ".join(f"{k}={v}" for k, v in overrides.items())
+    warning = "; ".join(w for w in (warning, lens if base is None else "") if w)  # (a bag's frames are rectified as read)
     return CameraChoice(camera, _geometry(camera, recorded, crop, proc_size), source, warning)
 
 
