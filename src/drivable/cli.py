@@ -68,7 +68,8 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
     g.add_argument("--cy", type=float, default=None, help="principal point row (default: image centre)")
     g.add_argument("--baseline", type=float, default=None, help="stereo baseline in mm (only for a stereo noise model)")
     g.add_argument("--depth-scale", type=float, default=None, metavar="MM_PER_UNIT",
-                   help="millimetres per depth unit: 1 (mm), 3.90625 (metres*256), 0.2 (TUM, 5000 per metre)")
+                   help="millimetres per unit of integer depth: 1 (mm), 3.90625 (metres*256), 0.2 (TUM, 5000 per metre); "
+                        "float depth is read as metres or millimetres by its values: keep 1")
     g.add_argument("--min-depth-mm", type=float, default=None, help="depth nearer than this is invalid")
     g.add_argument("--max-depth-mm", type=float, default=None,
                    help="depth beyond this is invalid (label, for a camera known by its intrinsics alone: the farthest depth "
@@ -212,7 +213,7 @@ def _train_config(args: argparse.Namespace, model: str = TrainConfig.model, labe
 
 def _parser_label(sub) -> None:
     p = _command(sub, "label", help="label a GMRPD-layout folder or a ROS bag with the self-supervised label generator")
-    p.add_argument("data_dir", type=Path, help="folder with rgb/ and depth_u16/ (GMRPD layout; or color/, depth/ as TUM RGB-D and Open3D record), or a ROS 1 / ROS 2 bag")
+    p.add_argument("data_dir", type=Path, help="folder with rgb/ and depth_u16/ (GMRPD layout; or color/, depth/ as TUM RGB-D and Open3D record; depth as PNG, TIFF or .npy), or a ROS 1 / ROS 2 bag")
     p.add_argument("--out", type=Path, required=True, help="output folder (label/, and vis/ + stages/ with --vis)")
     p.add_argument("--mode", choices=sorted(MODES), default="default", help="label generator preset (%(default)s)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (%(default)s)")
@@ -230,7 +231,7 @@ def _parser_baseline(sub) -> None:
     p = _command(sub, "baseline", help="label frames with one of the paper's baselines: EVD (drivable area from an enhanced "
                                         "v-disparity map, Table II) or NLPR (RGB-D salient objects as road anomalies, Table III)")
     p.add_argument("method", choices=["evd", "nlpr"], help="evd: drivable (1) or unknown (0); nlpr: anomaly (2) or unknown (0)")
-    p.add_argument("data_dir", type=Path, help="folder with rgb/ and depth_u16/ (GMRPD layout; or color/, depth/ as TUM RGB-D and Open3D record), or a ROS 1 / ROS 2 bag")
+    p.add_argument("data_dir", type=Path, help="folder with rgb/ and depth_u16/ (GMRPD layout; or color/, depth/ as TUM RGB-D and Open3D record; depth as PNG, TIFF or .npy), or a ROS 1 / ROS 2 bag")
     p.add_argument("--out", type=Path, required=True, help="output folder (label/ as 'drivable label' writes it; vis/ with --vis)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (%(default)s)")
     p.add_argument("--vis", action="store_true", help="also write overlays (vis/)")
