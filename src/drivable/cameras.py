@@ -491,19 +491,17 @@ def resolve_camera(
         camera, source = base
     found = folder_camera(data_dir) if data_dir is not None and Path(data_dir).is_dir() else None
     tum = found is not None and found[0] is TUM_RGBD
-    lens = ""
     if found is not None:
         camera, recorded, path = found
         source = f"{path.parent}: a TUM RGB-D folder, 525 px and 5000 depth units a metre" if tum else str(path)
-        lens = "" if tum else lens_warning(path)
     if camera_arg:
         if camera_arg in CAMERAS:
-            camera, recorded, source, lens = CAMERAS[camera_arg], None, f"preset {camera_arg}", ""
+            camera, recorded, source = CAMERAS[camera_arg], None, f"preset {camera_arg}"
         elif not Path(camera_arg).is_file():
             raise DatasetError(f"{camera_arg}: neither a camera file nor a preset ({', '.join(CAMERAS)})")
         else:
             camera, recorded = read_camera_file(camera_arg)
-            source, lens = str(camera_arg), lens_warning(camera_arg)
+            source = str(camera_arg)
         if tum and "depth_scale_mm" not in {k for k, v in (overrides or {}).items() if v is not None}:
             camera = camera_with(camera, depth_scale_mm=TUM_RGBD.depth_scale_mm)  # (the folder's units, whatever the camera)
             source += ", depth in the TUM RGB-D folder's 5000 units a metre"
@@ -530,8 +528,19 @@ def resolve_camera(
         source += f", sized to the frames ({frame_size[0]}x{frame_size[1]})"
     elif overrides:
         source += " with " + ", ".join(f"{k}={v}" for k, v in overrides.items())
-    warning = "; ".join(w for w in (warning, lens if base is None else "") if w)  # (a bag's frames are rectified as read)
+    warning = "; ".join(w for w in (warning, _lens_note(found, camera_arg, base)) if w)
     return CameraChoice(camera, _geometry(camera, recorded, crop, proc_size), source, warning)
+
+
+def _lens_note(found: tuple | None, camera_arg: str | None, base: tuple | None) -> str:
+    """The :func:`lens_warning` of the camera file a folder's frames are read with
+    (none for a preset, a TUM RGB-D folder's constants, or a bag: its frames are
+    rectified as read)."""
+    if base is not None or camera_arg in CAMERAS:
+        return ""
+    if camera_arg:
+        return lens_warning(camera_arg)
+    return lens_warning(found[2]) if found is not None and found[0] is not TUM_RGBD else ""
 
 
 def labels_camera(data_dir: str | Path, labels: str | Path | None = None) -> CameraChoice:
