@@ -143,6 +143,28 @@ def test_an_object_in_front_of_a_wall_is_no_part_of_it():
     assert kept[10:35, 30:45].all() and not kept[30:33, 0:20].any()
 
 
+def test_what_is_not_measured_over_a_low_structure_is_behind_it_not_the_views_edge():
+    """A structure 1-2 m long leaves the view (and bounds the walkway) where a tenth of
+    the pixels around it are outside the depth sensor's view.  Over the top edge of a
+    structure lower than the camera (the ground plane in view there), a pixel without
+    depth is the ground past the camera's range behind it; over a wall rising above
+    the horizon (a time-of-flight camera's round view cutting it), the view's edge."""
+    from drivable.sslg.boundaries import _leaving_view
+
+    comp = np.zeros((60, 80), np.int32)
+    comp[20:30, 20:60] = 1  # a box at the far end of the walkway, 40 x 10 pixels
+    disparity = np.full(comp.shape, 10.0, np.float32)
+    disparity[:20] = np.nan  # over it: nothing measured, up to the image's top
+    stats = np.array([[0, 0, 80, 60, 0], [20, 20, 40, 10, 400]])
+    unsure = np.array([False, True])
+    assert _leaving_view(comp, 2, stats, disparity, unsure).tolist() == [True, True]  # (the image's top: component 0's box)
+    horizon_at = lambda row: (lambda: np.arange(60)[:, None] >= np.full((60, 80), row))  # noqa: E731
+    assert not _leaving_view(comp, 2, stats, disparity, unsure, horizon_at(10))[1]  # (ground in view over the box: behind it)
+    assert _leaving_view(comp, 2, stats, disparity, unsure, horizon_at(25))[1]  # (its top above the horizon: the view's edge)
+    disparity[:, :20] = np.nan  # the view's edge beside it (a stereo camera's band) still is one
+    assert _leaving_view(comp, 2, stats, disparity, unsure, horizon_at(10))[1]
+
+
 def test_a_rail_one_pixel_thin_stays_one_structure_on_the_grid():
     from drivable.sslg.boundaries import _pooled
 

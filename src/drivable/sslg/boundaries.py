@@ -159,7 +159,7 @@ def raised_structures(
     beyond = _ground_beyond(height_mm, disparity, drivable, support_min_disparity, min_disparity, anomaly_height_mm)
     long, standing = _split_by_footprint(comp, n, stats, disparity_g, drivable_g, lambda which: footprint_lengths(
         comp, n, stats, disparity_g, plane, camera, geometry, which, pixel_step=GRID), max_footprint_mm, beyond,
-        None if region is None else _pooled(region))
+        None if region is None else _pooled(region), lambda: plane.disparity(shape, GRID) > 0)
     return _structure_masks(comp, stats, long, standing, raised_full, disparity, min_disparity)
 
 
@@ -227,11 +227,15 @@ def _full_size(grid: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 
 def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_footprint_mm: float,
-                        beyond: np.ndarray | None = None, region: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                        beyond: np.ndarray | None = None, region: np.ndarray | None = None,
+                        below_horizon=None) -> tuple[np.ndarray, np.ndarray]:
     """Per component: long (a boundary) and standing (an object on the drivable area,
     or, solid, on the ground ``beyond`` it).  A structure that touches only the
     ``region`` the drivable area encloses (a kerb behind a band of unknown pixels,
-    cut off where the trusted range ends) bounds it when long, and stands nowhere."""
+    cut off where the trusted range ends) bounds it when long, and stands nowhere.
+    ``below_horizon`` (a function giving the map of where the ground plane is in
+    view) tells the view's edge from what lies behind a low structure
+    (:func:`_leaving_view`)."""
     sized = stats[:, cv2.CC_STAT_AREA] * GRID**2 >= MIN_STRUCTURE_PIXELS
     sized[0] = False
     contact, around = touching_counts(comp, n, drivable, np.ones(comp.shape, bool))
@@ -240,7 +244,8 @@ def _split_by_footprint(comp, n, stats, disparity, drivable, footprints, max_foo
         big |= sized & (touching_counts(comp, n, beyond, beyond)[0] > 0)
     enclosed = sized & ~big & (touching_counts(comp, n, region, region)[0] > 0) if region is not None else np.zeros(n, bool)
     footprint = footprints(big | enclosed)
-    at_border = _leaving_view(comp, n, stats, disparity, big & (footprint > BORDER_FOOTPRINT_MM) & (footprint <= max_footprint_mm))
+    at_border = _leaving_view(comp, n, stats, disparity, big & (footprint > BORDER_FOOTPRINT_MM) & (footprint <= max_footprint_mm),
+                              below_horizon)
     long = (big | enclosed) & (footprint > max_footprint_mm)
     long |= big & at_border & (footprint > BORDER_FOOTPRINT_MM)
     standing = big & ~long & (contact >= MIN_GROUND_CONTACT * np.maximum(around, 1))
@@ -294,15 +299,34 @@ def _resting_on(comp: np.ndarray, n: int, which: np.ndarray, support: np.ndarray
     return which & (resting >= MIN_BASE_CONTACT * np.maximum(edge, 1))
 
 
-def _leaving_view(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, unsure: np.ndarray) -> np.ndarray:
+def _leaving_view(comp: np.ndarray, n: int, stats: np.ndarray, disparity: np.ndarray, unsure: np.ndarray,
+                  below_horizon=None) -> np.ndarray:
     """Components that leave the view: at the image's top or sides, or (of the
-    ``unsure`` ones) cut off by the edge of the depth sensor's own view."""
+    ``unsure`` ones) cut off by the edge of the depth sensor's own view.  Over the
+    top edge of a structure, where the ground plane is in view (``below_horizon()``,
+    a map of it), a pixel without depth is what lies behind it (the ground past the
+    camera's range, seen over a box at the end of a walkway), not the edge of the
+    view: a structure lower than the camera is seen up to its top.  (Over a wall
+    rising above the horizon, cut by a time-of-flight camera's round view, it is the
+    edge.)"""
     at_border = (stats[:, 0] == 0) | (stats[:, 1] == 0) | (stats[:, 0] + stats[:, 2] == comp.shape[1])
     unsure = unsure & ~at_border
     if unsure.any():  # (a time-of-flight camera's round view, a stereo camera's left band)
-        outside, around = touching_counts(comp, n, _outside_view(disparity), np.ones(comp.shape, bool))
+        outside = _outside_view(disparity)
+        if below_horizon is not None:
+            outside &= ~(_over_tops(comp) & below_horizon())
+        outside, around = touching_counts(comp, n, outside, np.ones(comp.shape, bool))
         at_border |= unsure & (outside >= VIEW_EDGE_SHARE * np.maximum(around, 1))
     return at_border
+
+
+def _over_tops(comp: np.ndarray) -> np.ndarray:
+    """The pixels right over a component's pixel, not of one themselves: the part of
+    the components' outer rings along their top edges."""
+    labelled = comp > 0
+    over = np.zeros(comp.shape, bool)
+    over[:-1] = labelled[1:]
+    return over & ~labelled
 
 
 def _outside_view(disparity: np.ndarray) -> np.ndarray:
