@@ -220,6 +220,19 @@ def test_a_preset_takes_frames_of_its_other_modes():
     assert resolve_camera(None, camera_arg="d435", frame_size=(848, 480)).camera == d435
 
 
+@pytest.mark.parametrize("name, colour_deg", [("d435", 69.4), ("d455", 90.0)])
+def test_a_realsense_preset_is_its_colour_cameras_view_with_its_depth_imagers_error(name, colour_deg):
+    """Depth aligned to colour (realsense-ros' aligned_depth_to_color, rs.align) has the
+    colour camera's focal length and the depth imager's error in millimetres; the
+    ``-depth`` preset is the depth imager's own 87 deg view."""
+    import math
+
+    colour, depth = CAMERAS[name], CAMERAS[f"{name}-depth"]
+    assert math.degrees(2 * math.atan(colour.width / 2 / colour.fx)) == pytest.approx(colour_deg)
+    assert math.degrees(2 * math.atan(depth.width / 2 / depth.fx)) == pytest.approx(87.0)
+    assert colour.noise.sigma_mm(1000.0, colour) == pytest.approx(depth.noise.sigma_mm(1000.0, depth))
+
+
 def test_a_d435_preset_labels_its_640x480_frames(tmp_path, capsys):
     camera = CameraModel(fx=CAMERAS["d435"].fx, width=640, height=480, baseline_mm=50.0, name="d435-640")
     pose = CameraPose(0.4, 8.0, 1.0)

@@ -99,10 +99,20 @@ CAMERAS: dict[str, CameraModel] = {
         fx=_fx_from_hfov(848, 87.0), width=848, height=480, baseline_mm=50.0, min_depth_mm=110.0, max_depth_mm=10000.0,
         noise=DepthNoise("stereo", disparity_px=REALSENSE_DISPARITY_PX), name="d435-depth",
     ),
-    # Intel RealSense D455: depth 1280x720, 87 x 58 deg, baseline 95 mm (D400 datasheet; min-Z 0.52 m at 1280x720).
+    # Intel RealSense D455, its depth aligned to its colour camera (as the D435's above): the colour camera's
+    # view, 90 deg across (D400 datasheet: 90 x 65 deg at its 1280x800; 1280x720 keeps the width), baseline
+    # 95 mm, min-Z 0.52 m at 1280x720; the depth imager's 0.25 px of its own view, in the colour's pixels.
     "d455": CameraModel(
+        fx=_fx_from_hfov(1280, 90.0), width=1280, height=720, baseline_mm=95.0, min_depth_mm=520.0, max_depth_mm=10000.0,
+        noise=DepthNoise("stereo", disparity_px=REALSENSE_DISPARITY_PX * _fx_from_hfov(1280, 90.0) / _fx_from_hfov(1280, 87.0)),
+        name="d455",
+    ),
+    # The D455's depth imager's own view: 1280x720, 87 x 58 deg (D400 datasheet), for its depth as recorded
+    # with its left infrared image.  (It was the `d455` preset up to the 32nd stop, whose synthetic D455
+    # tables were measured on it.)
+    "d455-depth": CameraModel(
         fx=_fx_from_hfov(1280, 87.0), width=1280, height=720, baseline_mm=95.0, min_depth_mm=520.0, max_depth_mm=10000.0,
-        noise=DepthNoise("stereo", disparity_px=REALSENSE_DISPARITY_PX), name="d455",
+        noise=DepthNoise("stereo", disparity_px=REALSENSE_DISPARITY_PX), name="d455-depth",
     ),
     # Azure Kinect DK, NFOV unbinned time of flight: 640x576, 0.5-3.86 m (hardware
     # specification, which bounds the random error by 17 mm and the systematic one by

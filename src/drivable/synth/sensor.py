@@ -211,7 +211,9 @@ SYNTH_SENSORS: dict[str, DepthSensor] = {
     "d435": DepthSensor(noise_px=CAMERAS["d435"].noise.disparity_px, left_band=(17.0, 0.9), right_band=(8.0, 0.0), band_ragged_px=8.0,
                         bottom_rows=0.0),
     "d435-depth": DepthSensor(noise_px=0.25, left_band=(17.0, 0.9), right_band=(8.0, 0.0), band_ragged_px=8.0, bottom_rows=0.0),
-    "d455": DepthSensor(noise_px=0.25, left_band=(25.0, 0.9), right_band=(12.0, 0.0), band_ragged_px=12.0, bottom_rows=0.0),
+    "d455": DepthSensor(noise_px=CAMERAS["d455"].noise.disparity_px, left_band=(25.0, 0.9), right_band=(12.0, 0.0),
+                        band_ragged_px=12.0, bottom_rows=0.0),
+    "d455-depth": DepthSensor(noise_px=0.25, left_band=(25.0, 0.9), right_band=(12.0, 0.0), band_ragged_px=12.0, bottom_rows=0.0),
     # passive stereo: no projector (more dropouts)
     "zed2": DepthSensor(noise_px=0.35, left_band=(25.0, 0.9), right_band=(12.0, 0.0), band_ragged_px=12.0, bottom_rows=0.0,
                         speckle_share=0.01),
