@@ -42,6 +42,11 @@ DEFAULT_DEPTH_UNITS_M = 0.001
 """The D400 series' default depth unit (the L500 series records 0.00025)."""
 
 
+SAME_OPTICS = {"d456": "d455", "d457": "d455"}
+"""RealSense models with another's depth optics (baseline, imagers): the D456 (sealed)
+and the D457 (GMSL) are D455s.  (A D435i, D435f or D455f is found by its preset's name.)"""
+
+
 def realsense_camera(name: str, fx: float, fy: float, cx: float, cy: float, width: int, height: int,
                      depth_fx: float | None = None) -> CameraModel:
     """A RealSense colour camera of these intrinsics, with the depth noise of its
@@ -59,8 +64,11 @@ def realsense_camera(name: str, fx: float, fy: float, cx: float, cy: float, widt
     >>> a = realsense_camera("Intel RealSense D435", 920.0, 920.0, 640.0, 360.0, 1280, 720, depth_fx=425.0)
     >>> round(float(a.noise.sigma_mm(1000.0, a)), 1), round(1e6 * REALSENSE_DISPARITY_PX / (425.0 * 50.0), 1)
     (11.8, 11.8)
+    >>> [realsense_camera(n, 640.0, 640.0, 640.0, 360.0, 1280, 720).baseline_mm for n in ("Intel RealSense D457", "Intel RealSense D405")]
+    [95.0, None]
     """
-    preset = next((cam for key, cam in CAMERAS.items() if key.startswith("d4") and key in name.lower()), None)
+    model = re.search(r"d4\d\d", name.lower())
+    preset = CAMERAS.get(SAME_OPTICS.get(model.group(0), model.group(0))) if model else None
     extra = {"baseline_mm": preset.baseline_mm, "noise": preset.noise} if preset else {"baseline_mm": None, "noise": UNKNOWN_SENSOR_NOISE}
     if preset and preset.noise.kind == "stereo" and depth_fx and depth_fx > 0:
         extra["noise"] = replace(preset.noise, disparity_px=REALSENSE_DISPARITY_PX * fx / depth_fx)
@@ -137,7 +145,7 @@ class RealSenseBag(BagStream):
 
     def camera(self) -> CameraModel:
         """The colour camera, with the depth noise of the recorded RealSense model where
-        drivable has a preset for it (D415, D435, D455), else an unknown sensor's."""
+        drivable has a preset for it (D415, D435, D455, and the D456 and D457 as D455s), else an unknown sensor's."""
         c = self.calibration.colour
         return realsense_camera(self.device_name, c.fx, c.fy, c.ppx, c.ppy, c.width, c.height, depth_fx=self.calibration.depth.fx)
 
