@@ -127,6 +127,8 @@ CAMERAS: dict[str, CameraModel] = {
     # Stereolabs ZED 2 at HD720: 1280x720, horizontal field of view 110 deg, baseline
     # 120 mm, 0.3-20 m (product specification).  Passive stereo: 0.35 px assumed
     # (no published figure; coarser than the RealSense cameras with their projector).
+    # (The 110 deg are the raw sensor's; the rectified left image, which the depth is
+    # registered to, is narrower, and its camera_info gives its own focal length.)
     "zed2": CameraModel(
         fx=_fx_from_hfov(1280, 110.0), width=1280, height=720, baseline_mm=120.0, min_depth_mm=300.0, max_depth_mm=20000.0,
         noise=DepthNoise("stereo", disparity_px=0.35), name="zed2",
