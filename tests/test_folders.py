@@ -307,6 +307,10 @@ def test_depth_as_tiff_or_numpy_arrays_in_metres_or_millimetres_labels_as_its_pn
     for kind, label in labels.items():
         assert np.array_equal(label, labels["png"]), kind
     capsys.readouterr()
+    both = tmp_path / "float-metres-npy" / "depth"  # (a frame's depth twice, as PNG and .npy: the PNG is read)
+    write_png(both / "f.png", depth_mm)
+    assert list_frames(both.parent)[0].depth == both / "f.png"
+    (both / "f.png").unlink()
     assert main(["info", str(tmp_path / "float-metres-npy"), "--camera", "kinect"]) == 0
     assert "depth in depth/ (1 NPY, the first float, metres)" in capsys.readouterr().out
     assert main(["info", str(tmp_path / "float-mm-tiff"), "--camera", "kinect"]) == 0

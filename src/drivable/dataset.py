@@ -61,7 +61,8 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 """Colour images' extensions (labels are PNG only, and depth never JPEG: it would blur them)."""
 DEPTH_SUFFIXES = (".png", ".tif", ".tiff", ".npy")
 """Depth images' extensions: PNG (16-bit), TIFF (16-bit or 32-bit float), NumPy arrays
-(read without unpickling: data, never code)."""
+(read without unpickling: data, never code); where a frame has more than one, the
+first in this order is read."""
 FLOAT_METRES_UP_TO = 50.0
 """Floating-point depth whose median measured value is at most this is in metres, above
 it in millimetres: no depth camera measures a scene at a median of 50 m, and 50 mm is
@@ -137,16 +138,22 @@ def frame_stem(name: str) -> str:
     return name
 
 
-def _images(folder: Path | None, suffixes: tuple[str, ...] = (".png",)) -> dict[str, Path]:
-    """A folder's images by stem (none where there is no folder)."""
+def _images(folder: Path | None, suffixes: tuple[str, ...] = (".png",), preferred: bool = False) -> dict[str, Path]:
+    """A folder's images by stem (none where there is no folder).  Two of one frame
+    are refused, or with ``preferred`` the one whose extension comes first in
+    ``suffixes`` is taken (a depth PNG beside the same depth as a ``.npy``)."""
     if folder is None:
         return {}
     found: dict[str, Path] = {}
+    rank = {s: k for k, s in enumerate(suffixes)}
     for p in sorted(folder.iterdir()):
         if p.is_file() and p.suffix.lower() in suffixes:
             stem = frame_stem(p.name)
             if stem in found:
-                raise DatasetError(f"{folder}: two images of frame {stem}: {found[stem].name} and {p.name}")
+                if not preferred:
+                    raise DatasetError(f"{folder}: two images of frame {stem}: {found[stem].name} and {p.name}")
+                if rank[found[stem].suffix.lower()] <= rank[p.suffix.lower()]:
+                    continue
             found[stem] = p
     return found
 
@@ -202,7 +209,7 @@ def list_frames(data_dir: str | Path, split: str | None = None) -> list[FrameRef
     if not colours:
         raise DatasetError(f"{colour_dir}: no PNG images (nor JPEG)")
     depth_dir = _first_folder(root, DEPTH_FOLDERS)
-    depths = _images(depth_dir, DEPTH_SUFFIXES)
+    depths = _images(depth_dir, DEPTH_SUFFIXES, preferred=True)
     labels = _images(root / "label") if (root / "label").is_dir() else {}
     stems = list(colours)
     if split is not None:
