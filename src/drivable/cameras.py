@@ -36,10 +36,8 @@ import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-import cv2
-import numpy as np
-
 from .dataset import DatasetError, write_json
+from .registration import SUPPORTED_DISTORTION, Intrinsics, border_shift_px
 from .geometry import (D415, PROCESSING_WIDTH, UNKNOWN_SENSOR_NOISE, CameraModel, DepthNoise, FrameGeometry, default_geometry,
                        processing_shape)
 
@@ -273,18 +271,10 @@ def lens_warning(path: str | Path) -> str:
         return ""
     model = str(d.get("distortion_model") or "plumb_bob")
     rectify = "; rectify them first (ROS image_proc's image_rect; drivable rectifies a bag's frames as it reads them)"
-    if model not in ("plumb_bob", "rational_polynomial"):
+    if model not in SUPPORTED_DISTORTION:
         return f"{path.name}: {model} lens distortion is not undone: frames in a folder are taken as rectified{rectify}"
-    camera = camera_from_ros(d, str(path))
-    w, h = camera.width, camera.height
-    edge = np.concatenate([np.stack([np.linspace(0, w - 1, 64), np.full(64, y)], 1) for y in (0, h - 1)]
-                          + [np.stack([np.full(64, x), np.linspace(0, h - 1, 64)], 1) for x in (0, w - 1)])
-    cx, cy = camera.principal_point
-    k = np.array([[camera.fx, 0, cx], [0, camera.fy_px, cy], [0, 0, 1]], float)
-    n = next((n for n in (5, 8, 12, 14) if n >= len(coeffs)), 14)
-    dist = np.array((list(coeffs) + [0.0] * n)[:n], float)
-    ideal = cv2.undistortPoints(edge.reshape(-1, 1, 2), k, dist, P=k).reshape(-1, 2)
-    moved = float(np.nanmax(np.hypot(*(ideal - edge).T)))
+    c = camera_from_ros(d, str(path))
+    moved = border_shift_px(Intrinsics(c.width, c.height, c.fx, c.fy_px, *c.principal_point, model, tuple(coeffs)))
     if not moved > LENS_WARNING_PX:
         return ""
     return (f"{path.name}: {model} lens distortion moves the image border by up to {moved:.0f} px, and frames in a folder are "

@@ -330,7 +330,7 @@ def image_size(path: str | Path) -> tuple[int, int]:
         head = fh.read(24)
     if head[:8] == PNG_SIGNATURE and len(head) == 24:
         return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-    image = _load_npy(path, mmap_mode="r") if path.suffix.lower() == ".npy" else _imread(path)
+    image = _depth_array(path, mmap_mode="r")
     return image.shape[1], image.shape[0]
 
 
@@ -375,7 +375,7 @@ def read_depth(path: str | Path) -> np.ndarray:
     (:func:`float_depth_mm`), and is then in the units of a camera whose
     ``depth_scale_mm`` is 1."""
     path = Path(path)
-    image = _load_npy(path) if path.suffix.lower() == ".npy" else _imread(path)
+    image = _depth_array(path)
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[..., 0]
     if image.ndim != 2:
@@ -400,14 +400,24 @@ def read_depth(path: str | Path) -> np.ndarray:
 def depth_encoding(path: str | Path) -> str:
     """How a depth file stores its depth, in words (``16-bit``, ``float, metres``,
     ``float, millimetres``), as :func:`read_depth` reads it."""
-    path = Path(path)
-    image = _load_npy(path, mmap_mode="r") if path.suffix.lower() == ".npy" else _imread(path)
+    image = _depth_array(Path(path), mmap_mode="r")
     if image.dtype.kind != "f":
         return f"{8 * image.dtype.itemsize}-bit"
-    measured = image[np.isfinite(image) & (image > 0)]
-    if measured.size == 0:
+    measured = np.isfinite(image) & (image > 0)
+    if not measured.any():
         return "float, nothing measured"
-    return "float, " + ("metres" if float(np.median(measured)) <= FLOAT_METRES_UP_TO else "millimetres")
+    return "float, " + ("metres" if _float_in_metres(image, measured) else "millimetres")
+
+
+def _depth_array(path: Path, mmap_mode: str | None = None) -> np.ndarray:
+    """A depth file's array as stored: a ``.npy`` (:func:`_load_npy`), else an image."""
+    return _load_npy(path, mmap_mode) if path.suffix.lower() == ".npy" else _imread(path)
+
+
+def _float_in_metres(depth: np.ndarray, measured: np.ndarray) -> bool:
+    """Whether floating-point depth is in metres (its median measured value at most
+    :data:`FLOAT_METRES_UP_TO`), else millimetres."""
+    return float(np.median(depth[measured])) <= FLOAT_METRES_UP_TO
 
 
 def _load_npy(path: Path, mmap_mode: str | None = None) -> np.ndarray:
@@ -438,7 +448,7 @@ def float_depth_mm(depth: np.ndarray) -> np.ndarray:
     measured = np.isfinite(depth) & (depth > 0)
     if not measured.any():  # (a frame without depth: the label generator names it, as it does a PNG of zeros)
         return np.zeros(depth.shape, np.uint16)
-    scale = 1000.0 if float(np.median(depth[measured])) <= FLOAT_METRES_UP_TO else 1.0
+    scale = 1000.0 if _float_in_metres(depth, measured) else 1.0
     mm = np.rint(np.where(measured, depth, 0) * np.float32(scale))
     mm[mm > np.iinfo(np.uint16).max] = 0
     return mm.astype(np.uint16)

@@ -23,7 +23,7 @@ import numpy as np
 from .kernels import rectangles_min
 
 __all__ = ["Intrinsics", "Calibration", "align_depth_to_colour", "check_ros_intrinsics", "intrinsics_of_camera_info", "quaternion_matrix",
-           "pinhole", "transform_between", "undistorted", "on_colour_grid", "rectified_as_recorded"]
+           "pinhole", "transform_between", "undistorted", "on_colour_grid", "rectified_as_recorded", "border_shift_px"]
 
 MILLIMETRES = 0.001
 """Depth units (metres per unit) of depth in millimetres."""
@@ -214,11 +214,31 @@ def undistorted(image: np.ndarray, intr: Intrinsics, *, nearest: bool = True) ->
     return cv2.remap(image, map_x, map_y, cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
 
+def _opencv_lens(intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """``intr``'s camera matrix and distortion coefficients as OpenCV reads them."""
+    k = np.array([[intr.fx, 0, intr.ppx], [0, intr.fy, intr.ppy], [0, 0, 1]])
+    n = next((n for n in (5, 8, 12, 14) if n >= len(intr.coeffs)), 14)  # (the lengths OpenCV reads; 5 for plumb_bob)
+    return k, np.array((tuple(intr.coeffs) + (0.0,) * n)[:n], float)
+
+
+def border_shift_px(intr: Intrinsics) -> float:
+    """How far (pixels) :func:`undistorted` moves the image's border at most: each of
+    64 points along each side against where the pinhole camera of ``intr`` sees it.
+
+    >>> border_shift_px(Intrinsics(640, 480, 500.0, 500.0, 320.0, 240.0, "plumb_bob", (-0.3, 0.1, 0.0, 0.0, 0.0)))
+    99.9
+    """
+    w, h = intr.width, intr.height
+    edge = np.concatenate([np.stack([np.linspace(0, w - 1, 64), np.full(64, y)], 1) for y in (0, h - 1)]
+                          + [np.stack([np.full(64, x), np.linspace(0, h - 1, 64)], 1) for x in (0, w - 1)])
+    k, coeffs = _opencv_lens(intr)
+    ideal = cv2.undistortPoints(edge.reshape(-1, 1, 2), k, coeffs, P=k).reshape(-1, 2)
+    return round(float(np.nanmax(np.hypot(*(ideal - edge).T))), 1)
+
+
 @functools.lru_cache(maxsize=8)
 def _undistortion_maps(intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
-    k = np.array([[intr.fx, 0, intr.ppx], [0, intr.fy, intr.ppy], [0, 0, 1]])
-    n = next(n for n in (5, 8, 12, 14) if n >= len(intr.coeffs))  # (the lengths OpenCV reads; 5 for plumb_bob)
-    coeffs = np.array(tuple(intr.coeffs) + (0.0,) * (n - len(intr.coeffs)), float)
+    k, coeffs = _opencv_lens(intr)
     maps = cv2.initUndistortRectifyMap(k, coeffs, None, k, (intr.width, intr.height), cv2.CV_32FC1)
     for m in maps:
         m.flags.writeable = False
