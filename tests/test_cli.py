@@ -67,3 +67,27 @@ def test_console_script_help():
     proc = subprocess.run([sys.executable, "-m", "drivable.cli", "label", "--help"], capture_output=True, text=True)
     assert proc.returncode == 0
     assert "--workers" in proc.stdout and "--vis" in proc.stdout and "--mode" in proc.stdout
+
+
+def test_a_wrong_out_is_named_before_any_frame_is_read(tmp_path, capsys, monkeypatch):
+    """``label``, ``baseline`` and ``run`` refuse an output inside their input, or a
+    file, at once: before the frames are sampled to judge the camera (seconds on a
+    large recording) and before any frame is labelled."""
+    import drivable.noise
+
+    data = synthetic_dataset(tmp_path / "data", n=2)
+    (tmp_path / "a-file").write_text("mine")
+
+    def sampled(*args, **kwargs):
+        raise AssertionError("frames were sampled before the output was checked")
+
+    monkeypatch.setattr(drivable.noise, "folder_sample", sampled)
+    for argv, said in ((["label", str(data), "--out", str(data / "labels")], "inside the input"),
+                       (["baseline", "evd", str(data), "--out", str(data)], "is also an input"),
+                       (["run", str(data), "--out", str(data / "run")], "inside the input"),
+                       (["label", str(data), "--out", str(tmp_path / "a-file")], "is not a folder")):
+        assert main(argv) == 2, argv
+        captured = capsys.readouterr()
+        assert said in captured.err and "Traceback" not in captured.err, argv
+        assert "camera:" not in captured.out, argv
+    assert (tmp_path / "a-file").read_text() == "mine" and not (data / "labels").exists() and not (data / "run").exists()

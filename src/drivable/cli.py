@@ -748,9 +748,11 @@ def _judged_live(choice, engine, make_engine, found):
 def _cmd_label(args: argparse.Namespace) -> int:
     from .dataset import list_frames
     from .labelling import LabelJob, label_dataset, label_stream
+    from .outputs import check_output_dir
     from .streams import is_bag
 
     _at_least_one(workers=args.workers)
+    check_output_dir(args.out, [args.data_dir])  # (before the frames are sampled: a mistyped --out is named at once)
     stream = _open_bag(args) if is_bag(args.data_dir) else None
     if stream is not None:
         choice = _bag_camera_choice(args, stream)
@@ -1111,10 +1113,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from .cameras import write_camera_json
     from .dataset import list_frames
-    from .outputs import open_output_dir
+    from .outputs import check_output_dir, open_output_dir
     from .runtime import run_frames
     from .streams import is_bag
 
+    run_inputs = [args.data_dir] + ([] if args.engine == "sslg" else [args.engine])
+    if args.out is not None:
+        check_output_dir(args.out, run_inputs)
     frames, choice, bag_stats, publish = _run_source(args)
     sslg, live = args.engine == "sslg" and choice is not None, _is_live(args.data_dir)
     if sslg and not live:  # (how the camera is mounted, and the depth of one known by its intrinsics alone, as label finds them)
@@ -1126,8 +1131,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.out is not None:
         settings = {"source": str(args.data_dir.resolve()), "engine": args.engine, "mode": args.mode, "camera": camera.as_dict(),
                     "geometry": asdict(geometry), "realtime": args.realtime, "every": args.every}
-        out = open_output_dir(args.out, "run", settings, inputs=[args.data_dir] + ([] if args.engine == "sslg" else [args.engine]),
-                              overwrite=args.overwrite).path
+        out = open_output_dir(args.out, "run", settings, inputs=run_inputs, overwrite=args.overwrite).path
         write_camera_json(out, camera, geometry)
 
         def write_result(frame, label, record, latency):

@@ -38,7 +38,7 @@ from pathlib import Path
 from . import __version__
 from .dataset import DatasetError, TEMPORARY_GLOB, jsonable, write_json
 
-__all__ = ["MANIFEST", "OutputDir", "open_output_dir", "refuse_inputs", "read_manifest", "settings_differences"]
+__all__ = ["MANIFEST", "OutputDir", "open_output_dir", "check_output_dir", "refuse_inputs", "read_manifest", "settings_differences"]
 
 MANIFEST = "drivable-run.json"
 MANIFEST_FORMAT = "drivable-output-1"
@@ -83,6 +83,17 @@ def refuse_inputs(out: str | Path, inputs: Iterable[str | Path | None]) -> None:
             raise DatasetError(f"{out}: the output would lie inside the input {given}; inputs are read-only, choose an output outside it")
         if i.is_relative_to(o):
             raise DatasetError(f"{out}: the output would contain the input {given}; inputs are read-only, choose another output")
+
+
+def check_output_dir(out: str | Path, inputs: Iterable[str | Path | None] = ()) -> None:
+    """What :func:`open_output_dir` refuses before it reads a manifest: an output
+    that is a file, or one that is or holds an input, or lies inside one
+    (:func:`refuse_inputs`).  Commands call it first, before any frame is read, so
+    that a mistyped ``--out`` is named at once."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"{out}: exists and is not a folder; choose a folder for the outputs")
+    refuse_inputs(out, inputs)
 
 
 def read_manifest(folder: str | Path) -> dict | None:
@@ -132,9 +143,7 @@ def open_output_dir(
     manifest (see the module's docstring); a clear :class:`DatasetError` for a
     folder that cannot be used."""
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise DatasetError(f"{out}: exists and is not a folder; choose a folder for the outputs")
-    refuse_inputs(out, inputs)
+    check_output_dir(out, inputs)
     settings = jsonable(settings)
     manifest = read_manifest(out) if out.is_dir() else None
     resumed = False
