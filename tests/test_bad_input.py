@@ -125,3 +125,43 @@ def test_evaluate_reports_missing_predictions(tmp_path, capsys):
     text = capsys.readouterr()
     assert code == 1
     assert "frame01.png" in text.err and "no prediction" in text.err
+
+
+def test_a_full_disk_stops_the_batch_and_the_same_command_finishes_it(tmp_path, capsys, monkeypatch):
+    """A full output disk fails every frame alike: the batch stops at the first
+    write it refuses (not one failure per remaining frame, each labelled first),
+    says so in one line, keeps what was finished whole, and the same command, once
+    there is room, does the rest: the labels of an uninterrupted run."""
+    import errno
+    import os
+    import pickle
+
+    import drivable.dataset
+    from drivable.dataset import OutputDiskError
+
+    data = synthetic_dataset(tmp_path / "data", n=4, labels=False)
+    assert run_label(data, tmp_path / "whole", capsys)[0] == 0
+    real_replace, records = os.replace, []
+
+    def full_after_one_frame(src, dst):
+        if str(dst).endswith(".json"):
+            records.append(dst)
+            if len(records) > 3:  # (the manifest, camera.json and the first frame's record)
+                raise OSError(errno.ENOSPC, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(drivable.dataset.os, "replace", full_after_one_frame)
+    out = tmp_path / "out"
+    code, text = run_label(data, out, capsys)
+    assert code == 2 and "No space left on device" in text and "run the same command again" in text, text
+    assert "Traceback" not in text and text.count("No space left") == 1 and len(records) == 4, text  # (no frame after it)
+    assert [p.name for p in (out / "label").glob("*.json")] == ["frame00.json"] and not list(out.rglob("*.tmp"))
+    monkeypatch.setattr(drivable.dataset.os, "replace", real_replace)
+    code, text = run_label(data, out, capsys)
+    assert code == 0 and "3 frames" in text, text
+    for ref in list_frames(data):
+        assert np.array_equal(cv2.imread(str(out / "label" / ref.name), cv2.IMREAD_UNCHANGED),
+                              cv2.imread(str(tmp_path / "whole" / "label" / ref.name), cv2.IMREAD_UNCHANGED))
+    # a worker's stops its batch too: the pool hands the exception back to the parent, pickled
+    again = pickle.loads(pickle.dumps(OutputDiskError("x.png: cannot be written")))
+    assert isinstance(again, OutputDiskError) and str(again) == "x.png: cannot be written"

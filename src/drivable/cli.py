@@ -16,7 +16,9 @@
 ``drivable COMMAND --help`` lists every option with its default.  Exit status:
 0 when every frame was processed, 1 when any frame failed (the others are
 still written), 2 for unusable arguments, folders or files (one line naming
-the file and the problem), 3 for an internal error (a bug: its traceback is
+the file and the problem) and for a batch stopped by its output's disk (full,
+over its quota or read-only: finished outputs are kept, the same command
+continues), 3 for an internal error (a bug: its traceback is
 printed), 130 / 143 when stopped by Ctrl-C / SIGTERM (finished outputs are
 kept; the same command continues).
 """
@@ -36,7 +38,7 @@ from pathlib import Path
 from typing import get_args
 
 from . import __version__
-from .dataset import DatasetError, write_json, write_png
+from .dataset import DatasetError, OutputDiskError, write_json, write_png
 from .cameras import CAMERAS
 from .parallel import Interrupted, interruption_of, stop_on_sigterm
 from .nets.config import EXPORT_TOLERANCE, ClassWeighting, DataConfig, DepthInput, LRSchedule, TrainConfig
@@ -1226,7 +1228,7 @@ def main(argv: list[str] | None = None) -> int:
         if exc.name not in ("torch", "onnx", "onnxruntime"):
             return _bug(args.command)
         print(f"error: '{args.command}' needs {exc.name}: pip install -e '.[nets]'", file=sys.stderr)
-    except (DatasetError, UsageError, ValueError) as exc:
+    except (DatasetError, UsageError, ValueError, OutputDiskError) as exc:
         print(f"error: {exc}", file=sys.stderr)
     except OSError as exc:  # permissions, a full disk, a path that is a file...
         print(f"error: {_os_error(exc)}", file=sys.stderr)

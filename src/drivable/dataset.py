@@ -17,6 +17,7 @@ networks' outputs; :func:`float_depth_mm`).
 
 from __future__ import annotations
 
+import errno
 import glob
 import json
 import os
@@ -31,6 +32,7 @@ from .png import PNG_SIGNATURE, decode_image_bytes, encode_png
 
 __all__ = [
     "DatasetError",
+    "OutputDiskError",
     "FrameRef",
     "list_frames",
     "read_split",
@@ -81,6 +83,25 @@ RGB-D's ``associate.py`` pairs within 0.02 s; a bag's ``--tolerance-ms`` is 20 t
 
 class DatasetError(ValueError):
     """A problem with a dataset folder or one of its files; the message names it."""
+
+
+class OutputDiskError(Exception):
+    """A write that no later frame could make either: the output's disk is full, its
+    quota used up, or it is read-only.  Not a :class:`DatasetError` (a frame's own
+    problem, which fails that frame while the batch goes on): a batch stops at it,
+    rather than label every remaining frame to fail writing each.  The frames
+    finished before it are whole (every output is written atomically, the record
+    last), so the same command, run again, does the rest."""
+
+
+STOPPING_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
+"""The write errors of :class:`OutputDiskError`: no space left, quota exceeded, read-only file system."""
+
+
+def _disk_error(path: Path, exc: OSError) -> OutputDiskError:
+    return OutputDiskError(f"{path}: cannot be written ({exc.strerror or exc}): stopped here, and everything written before "
+                           "it is whole: make room on that disk (or choose another output folder) and run the same command "
+                           "again to go on")
 
 
 @dataclass(frozen=True)
@@ -495,6 +516,8 @@ def write_bytes(path: str | Path, data: bytes) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:
+        if exc.errno in STOPPING_ERRNOS:
+            raise _disk_error(path, exc) from None
         raise DatasetError(f"{path}: cannot be written ({exc.strerror or exc})") from None
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -502,8 +525,10 @@ def write_bytes(path: str | Path, data: bytes) -> None:
             if hasattr(os, "fchmod"):  # (POSIX; elsewhere the file system decides)
                 os.fchmod(fh.fileno(), _FILE_MODE)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.errno in STOPPING_ERRNOS:
+            raise _disk_error(path, exc) from None
         raise
 
 
