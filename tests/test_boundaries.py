@@ -58,6 +58,32 @@ def test_without_the_rule_boundaries_and_border_objects_go_wrong(walkway):
     assert anomaly[obj == 2].mean() < 0.5  # the cone at the border is not enclosed by the drivable area
 
 
+def test_a_glossy_floor_mirrors_the_walls_and_the_objects_on_it_keep_their_depth():
+    """The depth camera sees a wall's mirror image in a glossy floor (a depth
+    behind the floor) in patches, and the objects standing on that floor at their
+    own depth: the floor they hide mirrors nothing."""
+    from drivable.synth.cast import GROUND, cast_scene
+    from drivable.geometry import camera_rotation, pixel_rays
+    from drivable.cameras import CAMERAS
+
+    rng = np.random.default_rng(3)
+    scene = replace(
+        sample_scene(5),
+        ground_kind="tiles", glossy_floor=True, slope_deg=0.0,
+        left=Side("wall", 1.0, 2.5, (0.7, 0.7, 0.68)), right=Side("wall", 1.2, 2.5, (0.7, 0.7, 0.68)),
+        objects=(make_object("box", rng, -0.3, 2.5, (0.7, 0.2, 0.1)), make_object("bricks", rng, 0.3, 1.8, (0.55, 0.55, 0.5))),
+    )
+    camera = CAMERAS["d435"]
+    d = pixel_rays(camera, camera_rotation(scene.pose).astype(np.float32))
+    buf = cast_scene(scene, d, camera_rotation(scene.pose).astype(np.float32), camera)
+    mirrored = (buf.surface == GROUND) & (buf.sensed_t > buf.t * 1.01)
+    assert mirrored.sum() > 1000  # the walls' images, behind the floor
+    for k in (1, 2):
+        on = buf.obj == k
+        assert on.sum() > 200, k
+        assert np.array_equal(buf.sensed_t[on], buf.t[on]), k  # each object at its own depth
+
+
 def test_boundary_features_are_their_own_random_stream():
     """Scenes with boundary features differ only where the features are."""
     plain, rich = sample_scene(12), sample_scene(12, SceneRanges(boundary_features=True))

@@ -263,8 +263,6 @@ def cast_scene(scene: Scene, d: np.ndarray, R: np.ndarray, camera: CameraModel) 
         if side.kind != "open":
             _cast_side(side, sign, scene.pose.height_m, d, gx, buf, scene.travel_m)
     _cast_far(scene, d, buf)
-    if scene.glossy_floor:
-        mirror_walls(scene, d, buf)
     L = sun_direction(scene)
     origin = np.zeros(3, np.float32)
     for k, o in enumerate(scene.objects, start=1):
@@ -273,6 +271,8 @@ def cast_scene(scene: Scene, d: np.ndarray, R: np.ndarray, camera: CameraModel) 
             continue
         t, n = hit_object(scene, o, origin, d[roi])
         buf.offer(t, OBJECT, roi, obj=k, ndotl=np.clip(n @ L, 0, None))
+    if scene.glossy_floor:  # (last: the floor that objects leave in view mirrors, not the floor behind them)
+        mirror_walls(scene, d, buf)
     return buf
 
 
