@@ -1110,18 +1110,27 @@ def _run_published(publish, geometry, on_result):
     return both
 
 
+def _checked_run_inputs(args: argparse.Namespace) -> list:
+    """``run``'s inputs (the source, and a checkpoint or model as its engine), with
+    ``--out`` checked against them before the source is opened."""
+    from .outputs import check_output_dir
+
+    inputs = [args.data_dir] + ([] if args.engine == "sslg" else [args.engine])
+    if args.out is not None:
+        check_output_dir(args.out, inputs)
+    return inputs
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from .cameras import write_camera_json
     from .dataset import list_frames
-    from .outputs import check_output_dir, open_output_dir
+    from .outputs import open_output_dir
     from .runtime import run_frames
     from .streams import is_bag
 
-    run_inputs = [args.data_dir] + ([] if args.engine == "sslg" else [args.engine])
-    if args.out is not None:
-        check_output_dir(args.out, run_inputs)
+    run_inputs = _checked_run_inputs(args)
     frames, choice, bag_stats, publish = _run_source(args)
     sslg, live = args.engine == "sslg" and choice is not None, _is_live(args.data_dir)
     if sslg and not live:  # (how the camera is mounted, and the depth of one known by its intrinsics alone, as label finds them)
