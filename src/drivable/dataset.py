@@ -94,7 +94,7 @@ class OutputDiskError(Exception):
     last), so the same command, run again, does the rest."""
 
 
-STOPPING_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
+STOPPING_ERRNOS = frozenset(getattr(errno, name) for name in ("ENOSPC", "EDQUOT", "EROFS") if hasattr(errno, name))
 """The write errors of :class:`OutputDiskError`: no space left, quota exceeded, read-only file system."""
 
 
