@@ -41,6 +41,31 @@ def _tum_folder(root, colour_times, depth_times, rgb, depth_mm):
         (root / f"{name}.txt").write_text(text)
 
 
+def test_float_depth_is_millimetres_whatever_the_cameras_depth_unit(tmp_path, capsys):
+    """A TUM RGB-D folder whose depth was saved as float metres (``.npy``): read into
+    millimetres, it is not scaled once more by the folder's 0.2 mm unit (nor by a
+    --depth-scale), and labels as the same frame in millimetres does."""
+    rgb, depth_mm = _scene()
+    data = tmp_path / "tum-float"
+    _tum_folder(data, [T0], [T0 + 0.011], rgb, depth_mm)
+    (data / "depth" / f"{T0 + 0.011:.6f}.png").unlink()
+    np.save(data / "depth" / f"{T0 + 0.011:.6f}.npy", np.where(depth_mm > 0, depth_mm / 1000.0, np.nan).astype(np.float32))
+    gmrpd = tmp_path / "gmrpd"
+    write_png(gmrpd / "rgb" / "f.png", rgb, rgb=True)
+    write_png(gmrpd / "depth_u16" / "f.png", depth_mm)
+    assert main(["label", str(gmrpd), "--out", str(tmp_path / "ref"), "--camera", "kinect", "--quiet"]) == 0
+    reference = read_label(tmp_path / "ref" / "label" / "f.png")
+    for extra, out in (([], "out"), (["--camera", "kinect", "--depth-scale", "0.5"], "scaled")):
+        capsys.readouterr()
+        assert main(["label", str(data), "--out", str(tmp_path / out), "--quiet", *extra]) == 0
+        printed = capsys.readouterr().out
+        assert "floating-point depth, which is read in millimetres" in printed and "does not apply" in printed, printed
+        assert np.array_equal(read_label(tmp_path / out / "label" / f"{T0:.6f}.png"), reference)
+        assert json.loads((tmp_path / out / "camera.json").read_text())["camera"]["depth_scale_mm"] == 1.0
+    record = json.loads((tmp_path / "out" / "label" / f"{T0:.6f}.json").read_text())
+    assert record["camera"]["height_m"] == pytest.approx(POSE.height_m, abs=0.01)
+
+
 def test_pairing_by_time_is_tum_rgbds_nearest_first_one_to_one():
     def every_pair_nearest_first(a, b, most):
         pairs = sorted((abs(x - y), i, j) for i, x in enumerate(a) for j, y in enumerate(b) if abs(x - y) <= most)

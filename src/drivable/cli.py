@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import get_args
 
 from . import __version__
-from .dataset import DatasetError, OutputDiskError, write_json, write_png
+from .dataset import DatasetError, FrameRef, OutputDiskError, write_json, write_png
 from .cameras import CAMERAS
 from .parallel import Interrupted, interruption_of, stop_on_sigterm
 from .nets.config import EXPORT_TOLERANCE, ClassWeighting, DataConfig, DepthInput, LRSchedule, TrainConfig
@@ -71,7 +71,7 @@ def _add_camera_flags(p: argparse.ArgumentParser, default: str = "the data folde
     g.add_argument("--baseline", type=float, default=None, help="stereo baseline in mm (only for a stereo noise model)")
     g.add_argument("--depth-scale", type=float, default=None, metavar="MM_PER_UNIT",
                    help="millimetres per unit of integer depth: 1 (mm), 3.90625 (metres*256), 0.2 (TUM, 5000 per metre); "
-                        "float depth is read as metres or millimetres by its values: keep 1")
+                        "float depth is read as metres or millimetres by its values, and no unit applies to it")
     g.add_argument("--min-depth-mm", type=float, default=None, help="depth nearer than this is invalid")
     g.add_argument("--max-depth-mm", type=float, default=None,
                    help="depth beyond this is invalid (label, for a camera known by its intrinsics alone: the farthest depth "
@@ -123,8 +123,9 @@ def _camera_given(args: argparse.Namespace, data_dir: Path) -> bool:
     return _camera_flags_given(args) or folder_camera(data_dir) is not None
 
 
-def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first_frame: Path | None, base=None):
-    """The camera and geometry the flags, the data folder and its frames say."""
+def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first: FrameRef | None, base=None):
+    """The camera and geometry the flags, the data folder and its frames (``first``,
+    the folder's first frame) say."""
     from .cameras import parse_depth_noise, resolve_camera
     from .dataset import image_size
 
@@ -141,13 +142,34 @@ def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first_frame:
         "noise": parse_depth_noise(args.depth_noise) if args.depth_noise else None,
         "mounted_roll": args.mounted_roll,
     }
-    size = image_size(first_frame) if first_frame is not None else None
+    size = image_size(first.rgb) if first is not None else None
     choice = resolve_camera(data_dir, camera_arg=args.camera, overrides=overrides,
                             crop=tuple(args.crop) if args.crop else None,
                             proc_size=tuple(args.proc_size) if args.proc_size else None, frame_size=size, base=base)
     if choice.warning:
         print(f"warning: {choice.warning}", file=sys.stderr)
-    return choice
+    return _float_depth_in_mm(choice, first.depth) if first is not None and first.depth is not None else choice
+
+
+def _float_depth_in_mm(choice, depth_path: Path):
+    """``choice`` with a depth unit of 1 mm where the folder's depth is floating point
+    (its first frame's): float depth is read into millimetres
+    (:func:`~drivable.dataset.float_depth_mm`), and a camera's other unit (TUM
+    RGB-D's 0.2 mm, a ``--depth-scale``) would scale it once more."""
+    from .dataset import depth_encoding
+
+    scale = choice.camera.depth_scale_mm
+    if scale == 1.0:
+        return choice
+    try:
+        float_depth = depth_encoding(depth_path).startswith("float")
+    except DatasetError:  # (an unreadable first frame: named when it is read)
+        return choice
+    if not float_depth:
+        return choice
+    print(f"note: {depth_path.parent.name}/ holds floating-point depth, which is read in millimetres: the depth unit of "
+          f"{scale:g} mm ({choice.source}) does not apply to it")
+    return replace(choice, camera=replace(choice.camera, depth_scale_mm=1.0), source=f"{choice.source}; its float depth in millimetres")
 
 
 TRAINING_OPTIONS = {  # TrainConfig field: (help, choices)
@@ -760,7 +782,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
         choice = _bag_camera_choice(args, stream)
     else:
         refs = list_frames(args.data_dir, args.split)
-        choice = _camera_choice(args, args.data_dir, refs[0].rgb)
+        choice = _camera_choice(args, args.data_dir, refs[0])
     g = choice.geometry
     print(f"camera: {choice.camera.name} ({choice.source}); processing {g.crop_shape[1]}x{g.crop_shape[0]} "
           f"of {g.full_width}x{g.full_height} at {g.proc_width}x{g.proc_height}")
@@ -939,7 +961,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
                                 max_frames=args.max_frames, overwrite=args.overwrite)
     else:
         if _camera_given(args, args.data_dir):
-            choice = _camera_choice(args, args.data_dir, list_frames(args.data_dir, args.split)[0].rgb)
+            choice = _camera_choice(args, args.data_dir, list_frames(args.data_dir, args.split)[0])
             camera, geometry = choice.camera, choice.geometry
             print(f"camera: {camera.name} ({choice.source})")
         failed = predict_folder(args.checkpoint, args.data_dir, args.out, args.vis, progress=not args.quiet,
@@ -1002,7 +1024,7 @@ def _run_source(args: argparse.Namespace):
         return stream.selected(args.every, args.start, args.end, args.max_frames), choice, stream.stats, None
     refs = list_frames(args.data_dir)
     # (the label generator takes the camera as label does; a network, where none is given, its checkpoint's)
-    choice = _camera_choice(args, args.data_dir, refs[0].rgb) if args.engine == "sslg" or _camera_given(args, args.data_dir) else None
+    choice = _camera_choice(args, args.data_dir, refs[0]) if args.engine == "sslg" or _camera_given(args, args.data_dir) else None
     def stamp(k: int, ref) -> int:  # (a folder named by times gives them; else 30 fps)
         return ref.stamp_ns if ref.stamp_ns is not None else int(k * 1e9 / 30)
 
@@ -1073,7 +1095,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     else:
         refs = list_frames(args.data_dir)
         lines = folder_lines(args.data_dir, refs)
-        choice = _camera_choice(args, args.data_dir, refs[0].rgb)
+        choice = _camera_choice(args, args.data_dir, refs[0])
         ref = next((r for r in refs if r.depth is not None), None)
         name, (rgb, depth) = (ref.name, read_frame(ref)) if ref is not None else (None, (None, None))
         depth = choice.camera.depth_to_mm(depth) if depth is not None else None
