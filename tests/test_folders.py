@@ -64,6 +64,10 @@ def test_float_depth_is_millimetres_whatever_the_cameras_depth_unit(tmp_path, ca
         assert json.loads((tmp_path / out / "camera.json").read_text())["camera"]["depth_scale_mm"] == 1.0
     record = json.loads((tmp_path / "out" / "label" / f"{T0:.6f}.json").read_text())
     assert record["camera"]["height_m"] == pytest.approx(POSE.height_m, abs=0.01)
+    # training on the folder's own (hand) labels takes the same unit
+    from drivable.cameras import labels_camera
+
+    assert labels_camera(data, "manual").camera.depth_scale_mm == 1.0
 
 
 def test_pairing_by_time_is_tum_rgbds_nearest_first_one_to_one():

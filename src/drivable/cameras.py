@@ -36,7 +36,7 @@ import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from .dataset import DatasetError, write_json
+from .dataset import DatasetError, depth_encoding, write_json
 from .registration import SUPPORTED_DISTORTION, Intrinsics, border_shift_px
 from .geometry import (D415, PROCESSING_WIDTH, UNKNOWN_SENSOR_NOISE, CameraModel, DepthNoise, FrameGeometry, default_geometry,
                        processing_shape)
@@ -56,6 +56,7 @@ __all__ = [
     "resolve_camera",
     "same_shape",
     "labels_camera",
+    "float_depth_in_mm",
     "TUM_RGBD",
     "tum_rgbd_list",
 ]
@@ -556,5 +557,24 @@ def labels_camera(data_dir: str | Path, labels: str | Path | None = None) -> Cam
         if found is not None:
             camera, geometry, path = found
             return CameraChoice(camera, geometry or default_geometry(camera), str(path))
-    first = list_frames(data_dir)[0].rgb
-    return resolve_camera(data_dir, frame_size=image_size(first))
+    first = list_frames(data_dir)[0]
+    choice = resolve_camera(data_dir, frame_size=image_size(first.rgb))
+    return float_depth_in_mm(choice, first.depth) if first.depth is not None else choice
+
+
+def float_depth_in_mm(choice: CameraChoice, depth_path: str | Path) -> CameraChoice:
+    """``choice`` with a depth unit of 1 mm where a folder's depth (``depth_path``, its
+    first frame's) is floating point: float depth is read into millimetres
+    (:func:`~drivable.dataset.float_depth_mm`), and a camera's other unit (TUM
+    RGB-D's 0.2 mm, a ``--depth-scale``) would scale it once more.  The source
+    says so; ``choice`` itself where nothing changes (or the file is unreadable:
+    it is named when its frame is read)."""
+    if choice.camera.depth_scale_mm == 1.0:
+        return choice
+    try:
+        if not depth_encoding(depth_path).startswith("float"):
+            return choice
+    except DatasetError:
+        return choice
+    return replace(choice, camera=replace(choice.camera, depth_scale_mm=1.0),
+                   source=f"{choice.source}; its float depth in millimetres, the depth unit of {choice.camera.depth_scale_mm:g} mm not applied")

@@ -126,7 +126,7 @@ def _camera_given(args: argparse.Namespace, data_dir: Path) -> bool:
 def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first: FrameRef | None, base=None):
     """The camera and geometry the flags, the data folder and its frames (``first``,
     the folder's first frame) say."""
-    from .cameras import parse_depth_noise, resolve_camera
+    from .cameras import float_depth_in_mm, parse_depth_noise, resolve_camera
     from .dataset import image_size
 
     focal = args.focal
@@ -148,28 +148,13 @@ def _camera_choice(args: argparse.Namespace, data_dir: Path | None, first: Frame
                             proc_size=tuple(args.proc_size) if args.proc_size else None, frame_size=size, base=base)
     if choice.warning:
         print(f"warning: {choice.warning}", file=sys.stderr)
-    return _float_depth_in_mm(choice, first.depth) if first is not None and first.depth is not None else choice
-
-
-def _float_depth_in_mm(choice, depth_path: Path):
-    """``choice`` with a depth unit of 1 mm where the folder's depth is floating point
-    (its first frame's): float depth is read into millimetres
-    (:func:`~drivable.dataset.float_depth_mm`), and a camera's other unit (TUM
-    RGB-D's 0.2 mm, a ``--depth-scale``) would scale it once more."""
-    from .dataset import depth_encoding
-
-    scale = choice.camera.depth_scale_mm
-    if scale == 1.0:
+    if first is None or first.depth is None:
         return choice
-    try:
-        float_depth = depth_encoding(depth_path).startswith("float")
-    except DatasetError:  # (an unreadable first frame: named when it is read)
-        return choice
-    if not float_depth:
-        return choice
-    print(f"note: {depth_path.parent.name}/ holds floating-point depth, which is read in millimetres: the depth unit of "
-          f"{scale:g} mm ({choice.source}) does not apply to it")
-    return replace(choice, camera=replace(choice.camera, depth_scale_mm=1.0), source=f"{choice.source}; its float depth in millimetres")
+    chosen = float_depth_in_mm(choice, first.depth)
+    if chosen is not choice:
+        print(f"note: {first.depth.parent.name}/ holds floating-point depth, which is read in millimetres: the depth unit of "
+              f"{choice.camera.depth_scale_mm:g} mm ({choice.source}) does not apply to it")
+    return chosen
 
 
 TRAINING_OPTIONS = {  # TrainConfig field: (help, choices)
